@@ -1,0 +1,1 @@
+# The client library and nerfvins-client (service issue).

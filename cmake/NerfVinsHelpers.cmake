@@ -1,0 +1,81 @@
+# Small helpers so every module declares itself the same way.
+
+# nerfvins_add_library(<name> SOURCES ... [PUBLIC_DEPS ...] [PRIVATE_DEPS ...])
+# Creates a static (PIC) library nerfvins_<name> with alias NerfVins::<name>.
+# Include paths are rooted at the repository so includes read
+# "server/geometry/lie.h".
+function(nerfvins_add_library name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;PUBLIC_DEPS;PRIVATE_DEPS" ${ARGN})
+  add_library(nerfvins_${name} STATIC ${ARG_SOURCES})
+  add_library(NerfVins::${name} ALIAS nerfvins_${name})
+  target_include_directories(nerfvins_${name} PUBLIC
+    $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
+    $<BUILD_INTERFACE:${PROJECT_BINARY_DIR}/generated>
+    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}/nerfvins>)
+  target_link_libraries(nerfvins_${name} PUBLIC ${ARG_PUBLIC_DEPS} PRIVATE ${ARG_PRIVATE_DEPS})
+endfunction()
+
+# nerfvins_add_executable(<name> SOURCES ... [DEPS ...])
+# Executables land in build/bin and find plugins at $ORIGIN/../lib/nerfvins/plugins.
+function(nerfvins_add_executable name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_DEPS})
+  install(TARGETS ${name} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endfunction()
+
+# nerfvins_add_plugin(<kind>_<short> SOURCES ... [DEPS ...])
+# Builds libnerfvins_<kind>_<short>.so with hidden visibility into
+# build/lib/nerfvins/plugins. Only the extern "C" entry point is exported.
+function(nerfvins_add_plugin name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  add_library(nerfvins_${name} MODULE ${ARG_SOURCES})
+  set_target_properties(nerfvins_${name} PROPERTIES
+    PREFIX "lib"
+    C_VISIBILITY_PRESET hidden
+    CXX_VISIBILITY_PRESET hidden
+    VISIBILITY_INLINES_HIDDEN ON
+    LIBRARY_OUTPUT_DIRECTORY ${NERFVINS_PLUGIN_OUTPUT_DIR})
+  target_link_libraries(nerfvins_${name} PRIVATE NerfVins::sdk ${ARG_DEPS})
+  target_link_options(nerfvins_${name} PRIVATE -Wl,--no-undefined)
+  install(TARGETS nerfvins_${name} LIBRARY DESTINATION ${NERFVINS_PLUGIN_INSTALL_DIR})
+endfunction()
+
+# nerfvins_add_test(<name> SOURCES ... [DEPS ...] [LABELS ...] [TIMEOUT s])
+# A GoogleTest binary registered with ctest (one ctest entry per TEST()).
+# Paths (source, shared data, plugin and bin dirs) come from NerfVins::testkit.
+# Labels: unit | integration | e2e, plus "slow" for long accuracy runs that CI
+# skips (ctest -LE slow) and benchmarks run in full.
+function(nerfvins_add_test name)
+  cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;DEPS;LABELS" ${ARGN})
+  if(NOT NERFVINS_BUILD_TESTS)
+    return()
+  endif()
+  if(NOT ARG_TIMEOUT)
+    set(ARG_TIMEOUT 300)
+  endif()
+  if(NOT ARG_LABELS)
+    set(ARG_LABELS unit)
+  endif()
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_DEPS} NerfVins::testkit GTest::gtest GTest::gtest_main)
+  gtest_discover_tests(${name}
+    DISCOVERY_TIMEOUT 60
+    PROPERTIES
+      LABELS "${ARG_LABELS}"
+      TIMEOUT ${ARG_TIMEOUT}
+      SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
+endfunction()
+include(${CMAKE_CURRENT_LIST_DIR}/subdirs.cmake)
+
+# nerfvins_add_bench(<name> SOURCES ... [DEPS ...])
+# A Google Benchmark binary in build/bin (not run by ctest).
+function(nerfvins_add_bench name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  if(NOT NERFVINS_BUILD_BENCH)
+    return()
+  endif()
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ${ARG_DEPS} benchmark::benchmark)
+  target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR})
+endfunction()

@@ -1,0 +1,1 @@
+# Generated in the service issue: nerfvins/v1/*.proto -> NerfVins::proto

@@ -1,0 +1,71 @@
+// Readers and writers for the formats users already have:
+//  * Kalibr camchain YAML (raw Kalibr, or the "%YAML:1.0" OpenVINS layout) and
+//    Kalibr IMU YAML;
+//  * EuRoC / ASL dataset folders (mav0/imu0, mav0/cam0, ground truth);
+//  * TUM trajectories, optionally with the 12 ov_eval covariance columns.
+//
+// Every reader returns a Status whose message names the file, the line (for
+// CSV/TUM) and the field that was wrong. Nothing here aborts or throws.
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "server/sensor/types.h"
+#include "server/util/status.h"
+
+namespace nerfvins {
+
+// ---- Kalibr -------------------------------------------------------------
+
+/// Reads camera `cam_name` (default "cam0") of a Kalibr camchain(-imucam) YAML.
+/// Accepts pinhole + radtan | equidistant | none. T_cam_imu in the file is
+/// inverted to T_imu_cam.
+Result<CameraCalibration> ReadKalibrCamchain(const std::string& path,
+                                             const std::string& cam_name = "cam0");
+/// Reads imu0 of a Kalibr IMU YAML (noise densities, random walks, rate).
+Result<ImuNoise> ReadKalibrImu(const std::string& path);
+
+/// Writes a Kalibr camchain YAML (raw Kalibr layout) for one camera.
+Status WriteKalibrCamchain(const std::string& path, const CameraCalibration& calib);
+/// Writes a Kalibr IMU YAML.
+Status WriteKalibrImu(const std::string& path, const ImuNoise& noise, const std::string& topic = "/imu0");
+
+// ---- EuRoC / ASL ----------------------------------------------------------
+
+struct AslDataset {
+  std::string root;                       ///< the folder that holds mav0/
+  std::vector<ImuSample> imu;             ///< mav0/imu0/data.csv, sorted by time
+  std::vector<ImageRecord> cam0;          ///< mav0/cam0/data.csv, sorted by time
+  std::vector<GroundTruthState> groundtruth;  ///< may be empty
+};
+
+struct AslReadOptions {
+  bool read_groundtruth = true;  ///< mav0/state_groundtruth_estimate0/data.csv if present
+  bool check_images_exist = true;
+};
+
+/// Reads an ASL folder. `root` may be the folder containing mav0/ or mav0/ itself.
+Result<AslDataset> ReadAslDataset(const std::string& root, const AslReadOptions& options = {});
+
+Result<std::vector<ImuSample>> ReadAslImuCsv(const std::string& path);
+Result<std::vector<ImageRecord>> ReadAslCameraCsv(const std::string& path,
+                                                  const std::string& image_dir);
+Result<std::vector<GroundTruthState>> ReadAslGroundTruthCsv(const std::string& path);
+
+Status WriteAslImuCsv(const std::string& path, const std::vector<ImuSample>& imu);
+/// Writes data.csv with `<t_ns>,<t_ns>.png` rows (images are written by the caller).
+Status WriteAslCameraCsv(const std::string& path, const std::vector<int64_t>& stamps_ns);
+Status WriteAslGroundTruthCsv(const std::string& path, const std::vector<GroundTruthState>& gt);
+
+// ---- TUM ------------------------------------------------------------------
+
+/// Reads "t tx ty tz qx qy qz qw [12 covariance terms]" lines; '#' comments.
+Result<std::vector<StampedPose>> ReadTumTrajectory(const std::string& path);
+/// Writes TUM; covariance columns are written when every pose has them.
+Status WriteTumTrajectory(const std::string& path, const std::vector<StampedPose>& poses);
+
+/// Reads either a TUM file or an ASL ground-truth CSV (by sniffing), as poses.
+Result<std::vector<StampedPose>> ReadTrajectoryAnyFormat(const std::string& path);
+
+}  // namespace nerfvins

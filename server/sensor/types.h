@@ -1,0 +1,68 @@
+// Sensor data types shared by the dataset I/O, the simulator, the estimator
+// and the service. Time is int64 nanoseconds; IMU quantities are in the IMU
+// frame, SI units.
+#pragma once
+
+#include <cmath>
+#include <cstdint>
+#include <optional>
+#include <string>
+
+#include "server/geometry/camera.h"
+#include "server/geometry/lie.h"
+
+namespace nerfvins {
+
+/// One IMU reading.
+struct ImuSample {
+  int64_t t_ns = 0;
+  Vec3 gyro = Vec3::Zero();   ///< angular velocity of imu wrt world, in imu, rad/s
+  Vec3 accel = Vec3::Zero();  ///< specific force a - g, in imu, m/s^2
+};
+
+/// Continuous-time IMU noise model (Kalibr conventions).
+struct ImuNoise {
+  double gyro_noise_density = 0.0;    ///< rad/s/sqrt(Hz)
+  double gyro_random_walk = 0.0;      ///< rad/s^2/sqrt(Hz)
+  double accel_noise_density = 0.0;   ///< m/s^2/sqrt(Hz)
+  double accel_random_walk = 0.0;     ///< m/s^3/sqrt(Hz)
+  double rate_hz = 0.0;               ///< nominal sample rate
+};
+
+/// A monocular camera rigidly attached to the IMU.
+struct CameraCalibration {
+  Camera camera;
+  SE3d T_imu_cam;            ///< pose of the camera in the IMU frame
+  double time_offset_s = 0;  ///< t_imu = t_cam + time_offset_s (Kalibr timeshift_cam_imu)
+  std::string topic;         ///< informational (rostopic)
+};
+
+/// Ground-truth state in EuRoC state_groundtruth_estimate0 order.
+struct GroundTruthState {
+  int64_t t_ns = 0;
+  SE3d T_world_imu;
+  Vec3 v_world_imu = Vec3::Zero();  ///< velocity of imu in world, m/s
+  Vec3 bias_gyro = Vec3::Zero();    ///< rad/s
+  Vec3 bias_accel = Vec3::Zero();   ///< m/s^2
+};
+
+/// A camera frame record: the stamp and the image file (absolute path).
+struct ImageRecord {
+  int64_t t_ns = 0;
+  std::string path;
+};
+
+/// One pose of a TUM trajectory with the optional ov_eval covariance columns.
+struct StampedPose {
+  double t_s = 0.0;  ///< seconds
+  SE3d T_world_body;
+  /// 3x3 orientation and position covariances (ov_eval order on disk: the
+  /// orientation upper triangle, then the position upper triangle).
+  std::optional<Mat3> cov_rotation;
+  std::optional<Mat3> cov_position;
+};
+
+inline double NsToSec(int64_t t_ns) { return static_cast<double>(t_ns) * 1e-9; }
+inline int64_t SecToNs(double t_s) { return static_cast<int64_t>(std::llround(t_s * 1e9)); }
+
+}  // namespace nerfvins

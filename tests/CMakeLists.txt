@@ -1,0 +1,1 @@
+nerfvins_add_subdirs(testkit integration e2e bench)

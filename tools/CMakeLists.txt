@@ -1,0 +1,1 @@
+nerfvins_add_subdirs(sim eval run map)
