@@ -1,0 +1,47 @@
+// The visual front end's interface to the filter: a tracker consumes images
+// and appends observations to a FeatureDatabase.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <opencv2/core.hpp>
+#include <utility>
+#include <vector>
+
+#include "server/estimator/frontend/feature_database.h"
+#include "server/util/status.h"
+
+namespace nerfvins {
+
+/// Per-image report of the front end.
+struct TrackerStats {
+  int num_tracked = 0;          ///< features carried over from the previous image
+  int num_new = 0;              ///< newly detected features
+  int num_rejected_klt = 0;     ///< lost by KLT (status / forward-backward / border)
+  int num_rejected_ransac = 0;  ///< rejected by the fundamental-matrix RANSAC
+  int num_active = 0;           ///< features observed in this image
+  double ms = 0.0;              ///< wall time of Track()
+};
+
+/// A feature currently tracked in the latest image.
+struct ActiveFeature {
+  FeatureId id = 0;
+  Vec2 uv = Vec2::Zero();  ///< distorted pixel in the latest image
+};
+
+class Tracker {
+ public:
+  virtual ~Tracker() = default;
+  /// Tracks into a new image (CV_8UC1, or CV_8UC3 in R,G,B order) stamped
+  /// t_ns (strictly increasing). Appends the observations to the database.
+  virtual Result<TrackerStats> Track(int64_t t_ns, const cv::Mat& image) = 0;
+  /// The features observed in the latest image.
+  virtual std::vector<ActiveFeature> ActiveFeatures() const = 0;
+  /// Starts a new track at a pixel of the latest image (e.g. seeded by a map
+  /// match); it is tracked from the next image on. Returns its id.
+  virtual Result<FeatureId> AddFeature(const Vec2& uv) = 0;
+  /// The database observations are appended to.
+  virtual std::shared_ptr<FeatureDatabase> database() const = 0;
+};
+
+}  // namespace nerfvins
