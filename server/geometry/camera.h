@@ -29,6 +29,9 @@ enum class DistortionModel { kNone = 0, kRadtan = 1, kEquidistant = 2 };
 
 /// "none" | "radtan" | "equidistant" (Kalibr spells the latter "equidistant").
 const char* DistortionModelName(DistortionModel model);
+/// Case-insensitive: "radtan" (also "radial-tangential", EuRoC sensor.yaml),
+/// "equidistant" | "equi" | "fisheye", "none" | "pinhole". InvalidArgument
+/// naming the text otherwise.
 Result<DistortionModel> ParseDistortionModel(const std::string& name);
 
 using Vec8 = Eigen::Matrix<double, 8, 1>;
@@ -39,7 +42,9 @@ class Camera {
  public:
   Camera() = default;
 
-  /// Validated construction: positive size and focal lengths, finite values.
+  /// Validated construction: positive size and focal lengths, finite values
+  /// (model kNone also requires zero distortion). Errors name the field and
+  /// value: "camera.fx must be finite and > 0, got -3".
   static Result<Camera> Create(int width, int height, double fx, double fy, double cx, double cy,
                                DistortionModel model, const Vec4& distortion);
 
@@ -66,9 +71,17 @@ class Camera {
 
   /// Inverse of DistortNormalized by Gauss-Newton (iterative undistortion).
   /// Returns false if it did not converge to 1e-10 px.
+  /// The initial guess inverts the radial profile exactly (1-D safeguarded
+  /// Newton); then Newton on the 2x2 Jacobian with a backtracking line search.
+  /// Also false where no preimage in front of the camera exists: equidistant
+  /// pixels whose ray is >= 90 deg off the axis, and radtan pixels beyond the
+  /// fold of the distortion polynomial (solutions with det(d_uv_d_xy) <= 0
+  /// are rejected).
   bool UndistortToNormalized(const Vec2& uv, Vec2* xy) const;
 
   /// Unit bearing vector in the camera frame for a pixel (false on failure).
+  /// Succeeds exactly where UndistortToNormalized does, so the bearing always
+  /// has z > 0 and Project(bearing) reproduces the pixel.
   bool Unproject(const Vec2& uv, Vec3* bearing) const;
 
   /// Whether a pixel lies inside the image with `border` pixels of margin.
@@ -76,8 +89,12 @@ class Camera {
 
   /// The same camera at a different resolution: pixel-centre convention, so
   /// u' = s (u + 0.5) - 0.5. Distortion coefficients are unchanged.
+  /// The size is rounded (round(s w) x round(s h)); the intrinsics use s
+  /// exactly. A non-positive or non-finite scale gives Camera() (0x0).
   Camera Scaled(double scale) const;
-  /// Scaled to an exact target size (separate x / y factors).
+  /// Scaled to an exact target size (separate x / y factors
+  /// s_x = new_width / width, s_y = new_height / height). Non-positive sizes
+  /// give Camera() (0x0).
   Camera Resized(int new_width, int new_height) const;
 
   std::string ToString() const;

@@ -6,6 +6,21 @@
 //
 // Every reader returns a Status whose message names the file, the line (for
 // CSV/TUM) and the field that was wrong. Nothing here aborts or throws.
+//
+// Common rules (implementation: kalibr_io.cc, asl_io.cc, tum_io.cc):
+//  * "<file>:<line>: <field>: <what>" messages; a missing file is NotFound
+//    naming the path; a 0-byte / whitespace-only file is InvalidArgument
+//    ("file is empty"); a header-only CSV or comment-only TUM file is valid
+//    and gives an empty vector (so empty writes round-trip).
+//  * CSV/TUM: LF or CRLF, blank lines and '#' comment lines skipped, blanks
+//    around fields ignored; exact column counts; timestamps strictly
+//    increasing (a duplicate or backward stamp is an error naming both
+//    lines); every number finite (errors name the line and column);
+//    quaternions within 1e-2 of unit norm (then normalized).
+//  * Writers validate their input (finite, strictly increasing stamps) so
+//    they never write a file their reader rejects, create missing parent
+//    folders, and print doubles with %.17g (TUM times with %.9f) so values
+//    read back bit-exactly.
 #pragma once
 
 #include <string>
@@ -21,9 +36,18 @@ namespace nerfvins {
 /// Reads camera `cam_name` (default "cam0") of a Kalibr camchain(-imucam) YAML.
 /// Accepts pinhole + radtan | equidistant | none. T_cam_imu in the file is
 /// inverted to T_imu_cam.
+/// Required keys: camera_model (pinhole), distortion_model, distortion_coeffs
+/// (optional or [] for none), intrinsics [fu fv pu pv], resolution [w h], and
+/// T_cam_imu or (OpenVINS layout) T_imu_cam; both given must agree. Optional:
+/// timeshift_cam_imu (default 0), rostopic. The rotation block must be
+/// orthonormal within 1e-3 (Frobenius of R^T R - I) with det > 0, and is
+/// re-orthonormalized. A leading OpenCV "%YAML:1.0" directive is accepted.
+/// Other keys (cam_overlaps, ...) are ignored.
 Result<CameraCalibration> ReadKalibrCamchain(const std::string& path,
                                              const std::string& cam_name = "cam0");
 /// Reads imu0 of a Kalibr IMU YAML (noise densities, random walks, rate).
+/// Also accepts Kalibr's flat input imu.yaml (the keys at the top level).
+/// Noise values must be >= 0, update_rate > 0; other keys are ignored.
 Result<ImuNoise> ReadKalibrImu(const std::string& path);
 
 /// Writes a Kalibr camchain YAML (raw Kalibr layout) for one camera.
@@ -46,6 +70,8 @@ struct AslReadOptions {
 };
 
 /// Reads an ASL folder. `root` may be the folder containing mav0/ or mav0/ itself.
+/// imu0 and cam0 are required; a missing image (with check_images_exist) is
+/// NotFound naming the cam0 data.csv line and the image path.
 Result<AslDataset> ReadAslDataset(const std::string& root, const AslReadOptions& options = {});
 
 Result<std::vector<ImuSample>> ReadAslImuCsv(const std::string& path);
