@@ -5,3 +5,21 @@ target_include_directories(nerfvins_estimator_interfaces INTERFACE $<BUILD_INTER
 target_link_libraries(nerfvins_estimator_interfaces INTERFACE NerfVins::geometry opencv_core)
 
 # The MSCKF library (issue 3) is added below.
+
+# --- frontend ---
+# Visual front end (issue 3): FeatureDatabase + KLT tracker. Owned by the
+# frontend engineer; the filter library has its own block.
+nerfvins_add_library(frontend
+  SOURCES frontend/feature_database.cc frontend/klt_tracker.cc
+  PUBLIC_DEPS NerfVins::geometry opencv_core opencv_imgproc
+  PRIVATE_DEPS opencv_video opencv_features2d opencv_calib3d)
+nerfvins_add_test(frontend_feature_database_test
+  SOURCES frontend/feature_database_test.cc
+  DEPS NerfVins::frontend Threads::Threads)
+nerfvins_add_test(frontend_klt_tracker_test
+  SOURCES frontend/klt_tracker_test.cc frontend/synthetic_images.cc
+  DEPS NerfVins::frontend opencv_imgcodecs opencv_video)
+nerfvins_add_bench(frontend_bench_tracker
+  SOURCES frontend/bench_tracker.cc frontend/synthetic_images.cc
+  DEPS NerfVins::frontend NerfVins::testkit opencv_imgcodecs)
+# --- end frontend ---

@@ -12,6 +12,7 @@
 #include <mutex>
 #include <optional>
 #include <unordered_map>
+#include <utility>
 #include <vector>
 
 #include "server/geometry/lie.h"
@@ -32,11 +33,23 @@ struct FeatureTrack {
 };
 
 /// Thread-safe store of feature tracks, keyed by id.
+///
+/// Every method takes one internal lock, so each call is atomic with respect
+/// to the others (a reader never sees half of a batch added by
+/// AddObservations). Queries that return several tracks return copies sorted
+/// by increasing id, so results are deterministic. Cost: the multi-track
+/// queries scan all tracks and binary-search each track's observations
+/// (O(N log L) for N tracks of length L); nothing allocates but the copies.
 class FeatureDatabase {
  public:
   /// Appends an observation (creating the track if new). Observations of a
   /// track must arrive in increasing time; an older one is ignored.
+  /// (Also one at an equal time: t_ns is strictly increasing per track.)
   void AddObservation(FeatureId id, const FeatureObservation& obs);
+
+  /// Appends a batch (e.g. all observations of one image) under one lock,
+  /// with the same per-observation rule as AddObservation.
+  void AddObservations(const std::vector<std::pair<FeatureId, FeatureObservation>>& batch);
 
   /// A copy of one track, if present.
   std::optional<FeatureTrack> Get(FeatureId id) const;
@@ -57,10 +70,15 @@ class FeatureDatabase {
   /// Drops observations at exactly t_ns (a marginalized clone).
   void RemoveObservationsAt(int64_t t_ns);
   void Erase(FeatureId id);
+  /// Removes every track.
+  void Clear();
 
+  /// Number of tracks.
   size_t size() const;
 
  private:
+  void AddLocked(FeatureId id, const FeatureObservation& obs);
+
   mutable std::mutex mu_;
   std::unordered_map<FeatureId, FeatureTrack> tracks_;
 };

@@ -42,6 +42,11 @@ class Tracker {
   virtual Result<FeatureId> AddFeature(const Vec2& uv) = 0;
   /// The database observations are appended to.
   virtual std::shared_ptr<FeatureDatabase> database() const = 0;
+  /// Optional motion hint for the next Track() call: the rotation of the
+  /// camera from the latest image to the next one (p_cam_next = R_curr_prev
+  /// p_cam_latest), e.g. integrated from the gyro. Trackers that do not
+  /// predict (descriptor matching) ignore it; that is the default.
+  virtual void SetPredictedRotation(const Mat3& /*R_curr_prev*/) {}
 };
 
 }  // namespace nerfvins
