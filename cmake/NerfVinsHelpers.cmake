@@ -24,11 +24,12 @@ function(nerfvins_add_executable name)
   install(TARGETS ${name} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endfunction()
 
-# nerfvins_add_plugin(<kind>_<short> SOURCES ... [DEPS ...])
+# nerfvins_add_plugin(<kind>_<short> SOURCES ... [DEPS ...] [NO_INSTALL])
 # Builds libnerfvins_<kind>_<short>.so with hidden visibility into
 # build/lib/nerfvins/plugins. Only the extern "C" entry point is exported.
+# NO_INSTALL: build only (test plugins, e.g. plugins/testing).
 function(nerfvins_add_plugin name)
-  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  cmake_parse_arguments(ARG "NO_INSTALL" "" "SOURCES;DEPS" ${ARGN})
   add_library(nerfvins_${name} MODULE ${ARG_SOURCES})
   set_target_properties(nerfvins_${name} PROPERTIES
     PREFIX "lib"
@@ -38,7 +39,9 @@ function(nerfvins_add_plugin name)
     LIBRARY_OUTPUT_DIRECTORY ${NERFVINS_PLUGIN_OUTPUT_DIR})
   target_link_libraries(nerfvins_${name} PRIVATE NerfVins::sdk ${ARG_DEPS})
   target_link_options(nerfvins_${name} PRIVATE -Wl,--no-undefined)
-  install(TARGETS nerfvins_${name} LIBRARY DESTINATION ${NERFVINS_PLUGIN_INSTALL_DIR})
+  if(NOT ARG_NO_INSTALL)
+    install(TARGETS nerfvins_${name} LIBRARY DESTINATION ${NERFVINS_PLUGIN_INSTALL_DIR})
+  endif()
 endfunction()
 
 # nerfvins_add_test(<name> SOURCES ... [DEPS ...] [LABELS ...] [TIMEOUT s])

@@ -5,3 +5,6 @@ target_include_directories(nerfvins_sdk INTERFACE
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
   $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 install(DIRECTORY include/nerfvins DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+
+# Unit test of the header-only helpers (nerfvins/plugin_helpers.hpp).
+nerfvins_add_test(sdk_plugin_helpers_test SOURCES plugin_helpers_test.cc DEPS NerfVins::sdk Threads::Threads)

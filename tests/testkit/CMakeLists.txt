@@ -7,3 +7,9 @@ target_compile_definitions(nerfvins_testkit PRIVATE
   NERFVINS_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
   NERFVINS_BUILD_BIN_DIR="${CMAKE_BINARY_DIR}/bin"
   NERFVINS_BUILD_PLUGIN_DIR="${NERFVINS_PLUGIN_OUTPUT_DIR}")
+
+# Contract test kit for plugins (plugin_contract.h): checks the C ABI rules
+# on any renderer/descriptor .so. Link NerfVins::plugin_contract.
+add_library(nerfvins_plugin_contract STATIC plugin_contract.cc)
+add_library(NerfVins::plugin_contract ALIAS nerfvins_plugin_contract)
+target_link_libraries(nerfvins_plugin_contract PUBLIC NerfVins::testkit NerfVins::sdk PRIVATE ${CMAKE_DL_LIBS})

@@ -56,6 +56,7 @@ extern "C" {
 /* Status codes (a subset of the gRPC canonical codes, same numbers). */
 typedef enum nv_status {
   NV_OK = 0,
+  NV_ERR_CANCELLED = 1, /* e.g. build_map stopped by its progress callback */
   NV_ERR_INVALID_ARGUMENT = 3,
   NV_ERR_NOT_FOUND = 5,
   NV_ERR_RESOURCE_EXHAUSTED = 8,
