@@ -23,3 +23,14 @@ nerfvins_add_bench(frontend_bench_tracker
   SOURCES frontend/bench_tracker.cc frontend/synthetic_images.cc
   DEPS NerfVins::frontend NerfVins::testkit opencv_imgcodecs)
 # --- end frontend ---
+
+# --- map matcher ---
+# Descriptor matching + geometric checks of the map update (issue 4):
+# NerfVins::matcher, pure OpenCV/Eigen (no plugins).
+nerfvins_add_library(matcher
+  SOURCES map/matcher.cc
+  PUBLIC_DEPS NerfVins::estimator_interfaces NerfVins::geometry Eigen3::Eigen opencv_core
+  PRIVATE_DEPS opencv_calib3d)
+nerfvins_add_test(estimator_map_matcher_test SOURCES map/matcher_test.cc DEPS NerfVins::matcher)
+nerfvins_add_bench(bench_matcher SOURCES map/bench_matcher.cc DEPS NerfVins::matcher)
+# --- end map matcher ---
