@@ -24,6 +24,36 @@ nerfvins_add_bench(frontend_bench_tracker
   DEPS NerfVins::frontend NerfVins::testkit opencv_imgcodecs)
 # --- end frontend ---
 
+# --- estimator (MSCKF library, issue 3) ---
+nerfvins_add_library(estimator
+  SOURCES state.cc propagator.cc chi2.cc measurement.cc triangulation.cc feature_update.cc
+    msckf_update.cc slam_features.cc initializer.cc zupt.cc options.cc estimator.cc
+  PUBLIC_DEPS NerfVins::frontend NerfVins::geometry NerfVins::util Eigen3::Eigen opencv_core)
+nerfvins_add_test(estimator_propagator_test SOURCES propagator_test.cc DEPS NerfVins::estimator)
+nerfvins_add_test(estimator_chi2_test SOURCES chi2_test.cc DEPS NerfVins::estimator)
+nerfvins_add_test(estimator_state_test SOURCES state_test.cc DEPS NerfVins::estimator)
+nerfvins_add_test(estimator_measurement_test SOURCES measurement_test.cc DEPS NerfVins::estimator)
+nerfvins_add_test(estimator_feature_update_test SOURCES feature_update_test.cc DEPS NerfVins::estimator)
+nerfvins_add_test(estimator_triangulation_test SOURCES triangulation_test.cc DEPS NerfVins::estimator)
+# Synthetic data (no images) shared by the estimator's tests and benchmarks.
+nerfvins_add_library(estimator_synthetic SOURCES synthetic.cc PUBLIC_DEPS NerfVins::estimator)
+nerfvins_add_test(estimator_options_test SOURCES options_test.cc DEPS NerfVins::estimator)
+nerfvins_add_test(estimator_initializer_test SOURCES initializer_test.cc DEPS NerfVins::estimator)
+nerfvins_add_test(estimator_test SOURCES estimator_test.cc DEPS NerfVins::estimator_synthetic
+  TIMEOUT 600)
+nerfvins_add_test(estimator_consistency_test SOURCES consistency_test.cc
+  DEPS NerfVins::estimator_synthetic TIMEOUT 900)
+nerfvins_add_test(estimator_consistency_long_test SOURCES consistency_test.cc
+  DEPS NerfVins::estimator_synthetic LABELS unit slow TIMEOUT 3600)
+if(TARGET estimator_consistency_long_test)
+  target_compile_definitions(estimator_consistency_long_test PRIVATE NV_CONSISTENCY_SECONDS=60.0)
+endif()
+nerfvins_add_bench(estimator_bench SOURCES estimator_bench.cc DEPS NerfVins::estimator_synthetic)
+# Real EuRoC images + IMU from ../shared (skips loudly without it).
+nerfvins_add_test(estimator_euroc_static_test SOURCES euroc_static_test.cc
+  DEPS NerfVins::estimator NerfVins::sensor opencv_imgcodecs LABELS integration)
+# --- end estimator ---
+
 # --- map matcher ---
 # Descriptor matching + geometric checks of the map update (issue 4):
 # NerfVins::matcher, pure OpenCV/Eigen (no plugins).
@@ -34,3 +64,12 @@ nerfvins_add_library(matcher
 nerfvins_add_test(estimator_map_matcher_test SOURCES map/matcher_test.cc DEPS NerfVins::matcher)
 nerfvins_add_bench(bench_matcher SOURCES map/bench_matcher.cc DEPS NerfVins::matcher)
 # --- end map matcher ---
+
+# --- map updater ---
+# The NeRF-VINS map update (render beside, match, fuse) and the Localizer
+# (Estimator + optional MapUpdater) that nerfvins-run and the service share.
+nerfvins_add_library(map_updater
+  SOURCES map/map_updater.cc localizer.cc
+  PUBLIC_DEPS NerfVins::estimator NerfVins::matcher NerfVins::estimator_interfaces
+  PRIVATE_DEPS opencv_imgproc opencv_dnn_superres)
+# --- end map updater ---

@@ -1,0 +1,59 @@
+// nerfvins-run: the MSCKF estimator offline over an EuRoC/ASL dataset, TUM
+// trajectory (with ov_eval covariance columns) out. A thin wrapper around
+// nerfvins::run::RunEstimator.
+#include <CLI/CLI.hpp>
+#include <iostream>
+
+#include "tools/run/run.h"
+
+int main(int argc, char** argv) {
+  using namespace nerfvins;
+  run::RunOptions options;
+  std::string init = "static";
+  CLI::App app(
+      "Run the visual-inertial estimator over an EuRoC/ASL folder (mav0/imu0, mav0/cam0) and "
+      "write the trajectory as TUM with the 12 ov_eval covariance columns. Calibration defaults "
+      "to <dataset>/kalibr_imucam_chain.yaml and <dataset>/kalibr_imu_chain.yaml (what "
+      "nerfvins-sim writes).",
+      "nerfvins-run");
+  app.add_option("--dataset", options.dataset_dir, "ASL dataset folder (holding mav0/)")->required();
+  app.add_option("--calib", options.calib_path, "Kalibr camchain YAML (cam0)");
+  app.add_option("--imu-calib", options.imu_calib_path, "Kalibr IMU YAML (imu0)");
+  app.add_option("--config", options.config_path,
+                 "estimator options YAML, e.g. config/estimator/ar_table.yaml (default: built-in "
+                 "defaults)");
+  app.add_option("--init", init, "initialization: static (IMU still/jerk detector) or gt (first "
+                                 "ground-truth state)")
+      ->capture_default_str();
+  app.add_option("--out", options.out_path, "output TUM trajectory")->required();
+  app.add_option("--timing-json", options.timing_json_path, "write per-stage timings as JSON");
+  app.add_option("--start", options.start_s, "skip the first seconds of images")->capture_default_str();
+  app.add_option("--duration", options.duration_s, "process this many seconds (<= 0: all)")
+      ->capture_default_str();
+  app.add_option("--threads", options.threads,
+                 "OpenCV worker threads (1 keeps all work on the estimator thread)")
+      ->capture_default_str();
+  app.add_option("--progress-every", options.progress_every,
+                 "progress line every N images (0: none)")
+      ->capture_default_str();
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    const int code = app.exit(e);
+    return code == 0 ? 0 : 1;
+  }
+  Result<run::InitMode> mode = run::ParseInitMode(init);
+  if (!mode.ok()) {
+    std::cerr << "nerfvins-run: error: --init: " << mode.status().message() << "\n";
+    return 1;
+  }
+  options.init = *mode;
+  Result<run::RunSummary> summary = run::RunEstimator(options, std::cerr);
+  if (!summary.ok()) {
+    std::cerr << "nerfvins-run: error: " << summary.status().message() << "\n";
+    return 1;
+  }
+  std::cout << summary->BriefReport();
+  std::cout << "wrote " << summary->num_poses << " poses to " << options.out_path << "\n";
+  return 0;
+}
