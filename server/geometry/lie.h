@@ -110,6 +110,15 @@ class SE3d {
   explicit SE3d(const Mat4& T) : q_(Quat(Mat3(T.block<3, 3>(0, 0))).normalized()), p_(T.block<3, 1>(0, 3)) {}
 
   static SE3d Identity() { return SE3d(); }
+  /// From a quaternion that is already unit norm (e.g. read back from a
+  /// message or file that stored one): kept as is, without renormalizing, so
+  /// a pose round-trips bit-exactly. The caller guarantees |q| = 1.
+  static SE3d FromUnitQuaternion(const Quat& q, const Vec3& p) {
+    SE3d T;
+    T.q_ = q;
+    T.p_ = p;
+    return T;
+  }
   static SE3d Translation(const Vec3& p) { return SE3d(Quat::Identity(), p); }
   static SE3d Rotation(const Quat& q) { return SE3d(q, Vec3::Zero()); }
 

@@ -1,0 +1,93 @@
+// nerfvins-server: the localization server (see server/service/server.h).
+//
+//   nerfvins-server --config config/server.yaml [--listen ADDR] [--log-level info]
+//                   [--port-file PATH] [--check-config]
+//
+// Exit codes: 0 after a graceful shutdown (SIGTERM / SIGINT), 2 for a bad
+// command line or config (the message names the key), 3 when the server
+// cannot start (e.g. the address is in use).
+#include <spdlog/spdlog.h>
+
+#include <CLI/CLI.hpp>
+#include <csignal>
+#include <cstdio>
+#include <fstream>
+#include <iostream>
+
+#include "server/service/server.h"
+#include "server/service/server_options.h"
+#include "server/service/session_factory.h"
+
+int main(int argc, char** argv) {
+  using namespace nerfvins;
+  CLI::App app{"nerfvins-server: NeRF-VINS localization server (gRPC nerfvins.v1.Localization)"};
+  std::string config_path, listen, log_level, port_file;
+  bool check_only = false;
+  app.add_option("--config", config_path, "server config YAML (see config/server.yaml)")
+      ->required();
+  app.add_option("--listen", listen, "override `listen` (host:port; port 0 picks a free port)");
+  app.add_option("--log-level", log_level,
+                 "override `log_level` (trace|debug|info|warn|error|critical|off)");
+  app.add_option("--port-file", port_file, "write the bound port to this file once listening");
+  app.add_flag("--check-config", check_only,
+               "validate the config (files, presets, plugins) and exit");
+  CLI11_PARSE(app, argc, argv);
+
+  // Signals are taken by sigwait below; block them before gRPC starts threads.
+  sigset_t signals;
+  sigemptyset(&signals);
+  sigaddset(&signals, SIGTERM);
+  sigaddset(&signals, SIGINT);
+  pthread_sigmask(SIG_BLOCK, &signals, nullptr);
+
+  Result<service::ServerOptions> options = service::LoadServerOptions(config_path);
+  if (!options.ok()) {
+    std::cerr << "nerfvins-server: invalid config: " << options.status().message() << "\n";
+    return 2;
+  }
+  if (!listen.empty()) options->listen = listen;
+  if (!log_level.empty()) options->log_level = log_level;
+  if (Status s = options->Validate(); !s.ok()) {
+    std::cerr << "nerfvins-server: invalid option: " << s.message()
+              << " (from --listen / --log-level or " << config_path << ")\n";
+    return 2;
+  }
+  spdlog::set_level(spdlog::level::from_str(options->log_level));
+  spdlog::set_pattern("[%Y-%m-%d %H:%M:%S.%e] [%n] [%l] %v");
+  spdlog::flush_on(spdlog::level::info);
+
+  Result<std::shared_ptr<const service::ServerResources>> resources =
+      service::PrepareServerResources(*options);
+  if (!resources.ok()) {
+    std::cerr << "nerfvins-server: invalid config: " << config_path << ": "
+              << resources.status().message() << "\n";
+    return 2;
+  }
+  if (check_only) {
+    std::cout << "nerfvins-server: config " << config_path << " is valid\n";
+    return 0;
+  }
+  Result<std::unique_ptr<service::LocalizationServer>> server =
+      service::LocalizationServer::Start(*resources);
+  if (!server.ok()) {
+    std::cerr << "nerfvins-server: cannot start: " << server.status().message() << "\n";
+    return 3;
+  }
+  if (!port_file.empty()) {
+    const std::string tmp = port_file + ".tmp";
+    {
+      std::ofstream out(tmp);
+      out << (*server)->port() << "\n";
+    }
+    if (std::rename(tmp.c_str(), port_file.c_str()) != 0) {
+      std::cerr << "nerfvins-server: cannot write --port-file " << port_file << "\n";
+      (*server)->Shutdown();
+      return 3;
+    }
+  }
+  int sig = 0;
+  sigwait(&signals, &sig);
+  spdlog::info("received {}", sig == SIGTERM ? "SIGTERM" : "SIGINT");
+  (*server)->Shutdown();
+  return 0;
+}

@@ -1,0 +1,101 @@
+#include "server/service/map_catalog.h"
+
+#include <yaml-cpp/yaml.h>
+
+#include <algorithm>
+#include <filesystem>
+#include <set>
+
+#include "server/util/yaml_reader.h"
+
+namespace nerfvins::service {
+namespace fs = std::filesystem;
+
+Result<MapEntry> ReadMapEntry(const std::string& map_dir) {
+  const std::string path = (fs::path(map_dir) / "map.yaml").string();
+  NV_ASSIGN_OR_RETURN(YAML::Node root, YamlReader::ParseFile(path));
+  if (!root.IsMap()) return InvalidArgumentError(path + ": expected a mapping");
+  MapEntry e;
+  e.dir = fs::absolute(fs::path(map_dir)).lexically_normal().string();
+  try {
+    if (root["format"] && root["format"].as<std::string>() != "nerfvins-map")
+      return InvalidArgumentError(path + ": format: expected 'nerfvins-map', got '" +
+                                  root["format"].as<std::string>() + "'");
+    e.id = root["name"] ? root["name"].as<std::string>() : std::string();
+    if (e.id.empty()) e.id = fs::path(e.dir).filename().string();
+    const YAML::Node r = root["renderer"];
+    if (!r || !r.IsMap() || !r["name"])
+      return InvalidArgumentError(path +
+                                  ": renderer.name: missing (the renderer plugin of the map)");
+    e.renderer = r["name"].as<std::string>();
+    if (r["version"]) e.renderer_version = r["version"].as<std::string>();
+    if (root["keyframes"] && root["keyframes"].IsMap() && root["keyframes"]["count"])
+      e.num_keyframes = root["keyframes"]["count"].as<int>();
+    if (root["description"]) {
+      e.description = root["description"].as<std::string>();
+    } else if (root["frame"] && root["frame"].IsMap() && root["frame"]["convention"]) {
+      e.description = root["frame"]["convention"].as<std::string>();
+    }
+    if (root["frame"] && root["frame"].IsMap() && root["frame"]["scale"])
+      e.scale = root["frame"]["scale"].as<double>();
+  } catch (const YAML::Exception& ex) {
+    return InvalidArgumentError(path + ":" + std::to_string(ex.mark.line + 1) + ": " + ex.msg);
+  }
+  if (e.renderer.empty()) return InvalidArgumentError(path + ": renderer.name is empty");
+  if (!(e.scale > 0)) return InvalidArgumentError(path + ": frame.scale must be > 0");
+  return e;
+}
+
+MapScan MapCatalog::Scan() const {
+  MapScan scan;
+  if (options_.dir.empty()) return scan;
+  std::error_code ec;
+  if (!fs::is_directory(options_.dir, ec)) {
+    scan.problems.push_back("maps.dir '" + options_.dir + "' is not a directory");
+    return scan;
+  }
+  std::vector<fs::path> dirs;
+  for (const auto& de : fs::directory_iterator(options_.dir, ec)) {
+    if (de.is_directory(ec) && fs::exists(de.path() / "map.yaml", ec)) dirs.push_back(de.path());
+  }
+  std::sort(dirs.begin(), dirs.end());
+  std::map<std::string, std::string> seen;
+  for (const fs::path& d : dirs) {
+    Result<MapEntry> e = ReadMapEntry(d.string());
+    if (!e.ok()) {
+      scan.problems.push_back("skipped map folder " + d.string() + ": " + e.status().message());
+      continue;
+    }
+    if (seen.count(e->id)) {
+      scan.problems.push_back("skipped map folder " + d.string() + ": map id '" + e->id +
+                              "' is already used by " + seen[e->id]);
+      continue;
+    }
+    seen[e->id] = e->dir;
+    e->descriptor = default_descriptor_;
+    auto ov = options_.overrides.find(e->id);
+    if (ov != options_.overrides.end()) {
+      if (!ov->second.renderer.empty()) e->renderer = ov->second.renderer;
+      if (!ov->second.descriptor.empty()) e->descriptor = ov->second.descriptor;
+    }
+    scan.maps.push_back(*e);
+  }
+  std::sort(scan.maps.begin(), scan.maps.end(),
+            [](const MapEntry& a, const MapEntry& b) { return a.id < b.id; });
+  return scan;
+}
+
+Result<MapEntry> MapCatalog::Find(const std::string& id) const {
+  if (options_.dir.empty())
+    return NotFoundError("unknown map '" + id + "': this server has no maps (maps.dir is not set)");
+  MapScan scan = Scan();
+  std::string ids;
+  for (const MapEntry& e : scan.maps) {
+    if (e.id == id) return e;
+    ids += (ids.empty() ? "" : ", ") + e.id;
+  }
+  return NotFoundError("unknown map '" + id + "' in " + options_.dir +
+                       (ids.empty() ? std::string(" (no maps there)") : " (maps: " + ids + ")"));
+}
+
+}  // namespace nerfvins::service

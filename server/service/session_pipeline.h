@@ -1,0 +1,106 @@
+// SessionPipeline: the ONE place where a server session uses the estimator.
+//
+// A session feeds its stream through this class in arrival order: IMU
+// samples (AddImu) and decoded camera frames (AddFrame); it asks for IMU-rate
+// mean-only predictions (Predict). Everything else in server/service is
+// transport, queues and conversion.
+//
+// VIO sessions run nerfvins::estimator::Estimator directly. Map sessions
+// (a map id in SessionOpen) carry a MapSessionContext: the map, the session's
+// alignment T_map_world (Sim(3)) and the renderer + descriptor plugin
+// instances created for the session. The NeRF-VINS map update (render the
+// map beside the camera, match, fuse: DESIGN.md "Estimator" steps 1-4) is not
+// part of this server yet, so Create() refuses map sessions with
+// UNIMPLEMENTED (see kMapUpdateUnavailable in session_pipeline.cc: the one
+// line to replace when the Localizer = Estimator + map updater lands).
+//
+// Outputs for map sessions carry T_map_imu = T_map_world * T_world_imu
+// (Sim3d * SE3d: the rotation R_map_world R_world_imu, the position
+// s R_map_world p_world_imu + p_map_world).
+//
+// Thread-compatible: one caller at a time (the session's worker thread).
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <opencv2/core.hpp>
+#include <optional>
+#include <string>
+
+#include "server/estimator/estimator.h"
+#include "server/estimator/interfaces/descriptor.h"
+#include "server/estimator/interfaces/renderer.h"
+#include "server/estimator/options.h"
+#include "server/geometry/lie.h"
+#include "server/sensor/types.h"
+#include "server/service/conversions.h"
+#include "server/service/map_catalog.h"
+#include "server/util/status.h"
+
+namespace nerfvins::service {
+
+/// What a map session brings: the map, the alignment and its plugin instances.
+struct MapSessionContext {
+  MapEntry map;
+  Sim3d T_map_world;                   ///< p_map = s R_map_world p_world + p_map_world
+  std::unique_ptr<Renderer> renderer;  ///< map already loaded
+  std::unique_ptr<DescriptorExtractor> descriptor;
+};
+
+struct PipelineConfig {
+  estimator::EstimatorOptions estimator;
+  CameraCalibration calibration;
+  ImuNoise imu_noise;
+  /// Absent: static initialization from the IMU.
+  std::optional<InitialStateValue> initial_state;
+  /// Absent: a VIO-only session.
+  std::unique_ptr<MapSessionContext> map;
+};
+
+/// The estimate for one frame.
+struct PipelineOutput {
+  estimator::EstimatorOutput estimate;
+  std::optional<SE3d> T_map_imu;  ///< map sessions
+  int num_map_matches = 0;        ///< map matches fused for this frame
+};
+
+struct PipelinePrediction {
+  estimator::PredictedPose predicted;
+  std::optional<SE3d> T_map_imu;
+};
+
+class SessionPipeline {
+ public:
+  /// Creates the estimator (validating options and calibration) and applies
+  /// the initial state. INVALID_ARGUMENT for bad options / calibration / state;
+  /// UNIMPLEMENTED for map sessions until the map update is available.
+  static Result<std::unique_ptr<SessionPipeline>> Create(PipelineConfig config);
+
+  /// One IMU sample (stamps strictly increasing, checked by the caller).
+  /// DATA_LOSS means the estimator saw a gap above propagator.max_imu_gap_s and
+  /// reset itself (it re-initializes): not fatal, the caller logs it.
+  Status AddImu(const ImuSample& sample);
+
+  /// One frame: CV_8UC1 or CV_8UC3 (RGB) of the calibration's size, stamped
+  /// in the camera clock (strictly increasing).
+  Result<PipelineOutput> AddFrame(int64_t t_ns, const cv::Mat& image);
+
+  /// Mean-only pose at imu time t_ns (>= the filter time). FAILED_PRECONDITION
+  /// while not initialized.
+  Result<PipelinePrediction> Predict(int64_t t_imu_ns) const;
+
+  bool initialized() const { return estimator_->initialized(); }
+  bool is_map_session() const { return map_ != nullptr; }
+  const CameraCalibration& calibration() const { return estimator_->calibration(); }
+  const estimator::EstimatorOptions& options() const { return estimator_->options(); }
+
+ private:
+  SessionPipeline(std::unique_ptr<estimator::Estimator> est, std::unique_ptr<MapSessionContext> map)
+      : estimator_(std::move(est)), map_(std::move(map)) {}
+  std::optional<SE3d> ToMap(const SE3d& T_world_imu) const;
+
+  std::unique_ptr<estimator::Estimator> estimator_;
+  std::unique_ptr<MapSessionContext> map_;
+};
+
+}  // namespace nerfvins::service
