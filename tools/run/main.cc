@@ -33,6 +33,33 @@ int main(int argc, char** argv) {
   app.add_option("--threads", options.threads,
                  "OpenCV worker threads (1 keeps all work on the estimator thread)")
       ->capture_default_str();
+  app.add_option("--map", options.map_dir,
+                 "prior map folder (nerfvins-map build): turns on the NeRF-VINS map update (render "
+                 "beside the camera, match, fuse); its options are the preset's `map:` section");
+  app.add_option("--renderer", options.renderer, "renderer plugin name or .so path (default: the map's)");
+  app.add_option("--renderer-config", options.renderer_config_path, "renderer options YAML file");
+  app.add_option("--descriptor", options.descriptor,
+                 "descriptor plugin: orb, akaze, brisk, kaze, sift, xfeat or a .so path (default: the "
+                 "preset's map.descriptor, else orb)");
+  app.add_option("--plugin-dir", options.plugin_dirs,
+                 "extra plugin directory, searched first (repeatable)");
+  app.add_option("--map-alignment", options.map_alignment,
+                 "T_map_world: auto (identity with --init gt, else gt-first), identity, gt-first "
+                 "(from the ground truth at the first pose), or \"x y z qx qy qz qw [s]\"")
+      ->capture_default_str();
+  std::string map_mode;
+  app.add_option("--map-mode", map_mode,
+                 "override map.synchronous: sync (render + match inline, deterministic) or async "
+                 "(worker thread, latest wins)")
+      ->check(CLI::IsMember({"sync", "async"}));
+  std::vector<double> init_offset;
+  app.add_option("--init-offset", init_offset,
+                 "with --init gt: add this x y z (m) to the initial position (robustness tests)")
+      ->expected(3);
+  app.add_flag("--init-zero-bias", options.init_zero_bias,
+               "with --init gt: start from zero IMU biases instead of the ground truth's");
+  app.add_option("--init-position-sigma", options.init_position_sigma_m,
+                 "with --init gt: prior position sigma, m (default: the initializer's)");
   app.add_option("--progress-every", options.progress_every,
                  "progress line every N images (0: none)")
       ->capture_default_str();
@@ -48,6 +75,9 @@ int main(int argc, char** argv) {
     return 1;
   }
   options.init = *mode;
+  if (map_mode == "sync") options.map_synchronous = 1;
+  if (map_mode == "async") options.map_synchronous = 0;
+  if (init_offset.size() == 3) options.init_position_offset_m = Vec3(init_offset[0], init_offset[1], init_offset[2]);
   Result<run::RunSummary> summary = run::RunEstimator(options, std::cerr);
   if (!summary.ok()) {
     std::cerr << "nerfvins-run: error: " << summary.status().message() << "\n";

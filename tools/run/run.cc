@@ -11,13 +11,18 @@
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
 
+#include "server/plugin_host/plugin_host.h"
 #include "server/sensor/io.h"
+#include "tools/map/map_yaml.h"
 
 namespace nerfvins::run {
 namespace fs = std::filesystem;
 using estimator::Estimator;
 using estimator::EstimatorOptions;
 using estimator::EstimatorOutput;
+using estimator::Localizer;
+using estimator::LocalizerOptions;
+using estimator::Stopwatch;
 using estimator::TrackingState;
 
 Result<InitMode> ParseInitMode(const std::string& name) {
@@ -36,6 +41,18 @@ Status RunOptions::Validate() const {
   if (!std::isfinite(duration_s)) return InvalidArgumentError("run: --duration must be finite");
   if (progress_every < 0) return InvalidArgumentError("run: progress_every must be >= 0");
   if (threads < 1) return InvalidArgumentError("run: --threads must be >= 1, got " + std::to_string(threads));
+  if (map_dir.empty() && (!renderer.empty() || !renderer_config_path.empty() || !descriptor.empty())) {
+    return InvalidArgumentError("run: --renderer, --renderer-config and --descriptor need --map");
+  }
+  if (map_synchronous < -1 || map_synchronous > 1) return InvalidArgumentError("run: map_synchronous must be -1, 0 or 1");
+  if (map_alignment.empty()) return InvalidArgumentError("run: --map-alignment is empty");
+  if (!init_position_offset_m.allFinite()) return InvalidArgumentError("run: the initial position offset is not finite");
+  if (!(init_position_sigma_m >= 0) || !std::isfinite(init_position_sigma_m))
+    return InvalidArgumentError("run: the initial position sigma must be >= 0");
+  if (init != InitMode::kGroundTruth &&
+      (!init_position_offset_m.isZero() || init_zero_bias || init_position_sigma_m > 0)) {
+    return InvalidArgumentError("run: initial-state perturbations need --init gt");
+  }
   return Status::Ok();
 }
 
@@ -66,12 +83,27 @@ std::string RunSummary::BriefReport() const {
     os << (table == &stages_wall ? "wall" : "cpu ")
        << " time per image  median ms    p95 ms   mean ms    max ms\n";
     for (const char* k : {"tracking", "propagation", "msckf", "slam", "update", "marginalization",
-                          "total"}) {
+                          "total", "vio_thread"}) {
       auto it = table->find(k);
       if (it == table->end()) continue;
       os << "  " << std::left << std::setw(18) << k << std::right << std::setw(8)
          << it->second.median << std::setw(10) << it->second.p95 << std::setw(10)
          << it->second.mean << std::setw(10) << it->second.max << "\n";
+    }
+  }
+  if (map_enabled) {
+    os << "map updates (" << renderer_name << " + " << descriptor_name << "): submitted " << map_submitted
+       << ", applied " << map_applied << " (" << map_rate_hz << " Hz), dropped " << map_dropped
+       << ", failed " << map_failed << ", skipped " << map_skipped << ", stale " << map_stale
+       << "\n  per update: matches " << mean_matches_per_update << ", inliers "
+       << mean_inliers_per_update << "\n";
+    os << "map job wall ms    median ms    p95 ms   mean ms    max ms\n";
+    for (const char* k : {"render", "upsample", "describe", "match", "job", "map_update"}) {
+      auto it = map_stages.find(k);
+      if (it == map_stages.end()) continue;
+      os << "  " << std::left << std::setw(18) << k << std::right << std::setw(8) << it->second.median
+         << std::setw(10) << it->second.p95 << std::setw(10) << it->second.mean << std::setw(10)
+         << it->second.max << "\n";
     }
   }
   os << "wall time " << seconds_total << " s\n";
@@ -104,11 +136,103 @@ Status WriteTimingJson(const std::string& path, const RunSummary& s) {
   for (const auto& [k, v] : s.stages_cpu) {
     j["stages_ms"]["cpu"][k] = {{"median", v.median}, {"p95", v.p95}, {"mean", v.mean}, {"max", v.max}};
   }
+  if (s.map_enabled) {
+    nlohmann::json m;
+    m["renderer"] = s.renderer_name;
+    m["descriptor"] = s.descriptor_name;
+    m["submitted"] = s.map_submitted;
+    m["dropped"] = s.map_dropped;
+    m["completed"] = s.map_completed;
+    m["failed"] = s.map_failed;
+    m["skipped"] = s.map_skipped;
+    m["stale"] = s.map_stale;
+    m["applied"] = s.map_applied;
+    m["rate_hz"] = s.map_rate_hz;
+    m["matches_per_update"] = s.mean_matches_per_update;
+    m["inliers_per_update"] = s.mean_inliers_per_update;
+    for (const auto& [k, v] : s.map_stages) {
+      m["stages_ms"][k] = {{"median", v.median}, {"p95", v.p95}, {"mean", v.mean}, {"max", v.max}};
+    }
+    j["map"] = m;
+  }
   std::ofstream f(path);
   if (!f) return InvalidArgumentError(path + ": cannot open for writing");
   f << j.dump(2) << "\n";
   if (!f) return DataLossError(path + ": write failed");
   return Status::Ok();
+}
+
+}  // namespace
+
+Result<Sim3d> ParseMapAlignment(const std::string& text) {
+  std::istringstream in(text);
+  std::vector<double> v;
+  double x;
+  while (in >> x) v.push_back(x);
+  if (!in.eof() || (v.size() != 7 && v.size() != 8)) {
+    return InvalidArgumentError("--map-alignment: expected auto | identity | gt-first | \"x y z qx qy qz qw [s]\", got '" +
+                                text + "'");
+  }
+  for (double e : v) {
+    if (!std::isfinite(e)) return InvalidArgumentError("--map-alignment: non-finite value in '" + text + "'");
+  }
+  const Quat q(v[6], v[3], v[4], v[5]);
+  if (std::abs(q.norm() - 1.0) > 1e-3) {
+    return InvalidArgumentError("--map-alignment: the quaternion is not unit (norm " + std::to_string(q.norm()) + ")");
+  }
+  const double scale = v.size() == 8 ? v[7] : 1.0;
+  if (!(scale > 0)) return InvalidArgumentError("--map-alignment: the scale must be > 0");
+  return Sim3d(scale, q.normalized(), Vec3(v[0], v[1], v[2]));
+}
+
+namespace {
+
+/// The plugins of a map run, created and with the map loaded.
+struct MapPlugins {
+  std::unique_ptr<Renderer> renderer;
+  std::unique_ptr<DescriptorExtractor> descriptor;
+  std::string renderer_name, descriptor_name;
+};
+
+Result<MapPlugins> LoadMapPlugins(const RunOptions& options, const estimator::MapUpdaterOptions& map) {
+  const fs::path map_yaml = fs::path(options.map_dir) / "map.yaml";
+  NV_ASSIGN_OR_RETURN(nerfvins::map::MapYaml meta, nerfvins::map::ReadMapYaml(map_yaml.string()));
+  PluginHostOptions host_options;
+  host_options.search_dirs = options.plugin_dirs;
+  NV_ASSIGN_OR_RETURN(PluginHost host, PluginHost::Create(host_options));
+  MapPlugins out;
+  out.renderer_name = options.renderer.empty() ? meta.renderer_name : options.renderer;
+  std::string renderer_config;
+  if (!options.renderer_config_path.empty()) {
+    std::ifstream f(options.renderer_config_path);
+    if (!f) return NotFoundError("--renderer-config: cannot open '" + options.renderer_config_path + "'");
+    std::stringstream ss;
+    ss << f.rdbuf();
+    renderer_config = ss.str();
+  }
+  Result<std::unique_ptr<PluginRenderer>> r = host.CreateRenderer(out.renderer_name, renderer_config);
+  if (!r.ok()) return r.status().WithContext("map " + options.map_dir + ": renderer '" + out.renderer_name + "'");
+  Status loaded = (*r)->LoadMap(options.map_dir);
+  if (!loaded.ok()) return loaded.WithContext("map " + options.map_dir + ": renderer '" + out.renderer_name + "' load_map");
+  out.renderer = std::move(*r);
+  out.descriptor_name = map.descriptor;
+  Result<std::unique_ptr<PluginDescriptorExtractor>> d = host.CreateDescriptor(map.descriptor, map.descriptor_config);
+  if (!d.ok()) return d.status().WithContext("map descriptor '" + map.descriptor + "'");
+  out.descriptor = std::move(*d);
+  return out;
+}
+
+/// The ground-truth IMU pose at t (linear / slerp between the bracketing states).
+std::optional<SE3d> GroundTruthAt(const std::vector<GroundTruthState>& gt, int64_t t_ns) {
+  if (gt.empty() || t_ns < gt.front().t_ns || t_ns > gt.back().t_ns) return std::nullopt;
+  auto it = std::lower_bound(gt.begin(), gt.end(), t_ns,
+                             [](const GroundTruthState& g, int64_t t) { return g.t_ns < t; });
+  if (it->t_ns == t_ns || it == gt.begin()) return it->T_world_imu;
+  const GroundTruthState& a = *(it - 1);
+  const GroundTruthState& b = *it;
+  const double u = static_cast<double>(t_ns - a.t_ns) / static_cast<double>(b.t_ns - a.t_ns);
+  return SE3d(a.T_world_imu.q().slerp(u, b.T_world_imu.q()),
+              (1 - u) * a.T_world_imu.p() + u * b.T_world_imu.p());
 }
 
 }  // namespace
@@ -128,11 +252,43 @@ Result<RunSummary> RunEstimator(const RunOptions& options, std::ostream& log) {
       DefaultIn(options.dataset_dir, options.imu_calib_path, "kalibr_imu_chain.yaml");
   NV_ASSIGN_OR_RETURN(CameraCalibration calib, ReadKalibrCamchain(calib_path));
   NV_ASSIGN_OR_RETURN(ImuNoise noise, ReadKalibrImu(imu_path));
-  EstimatorOptions eopts;
+  LocalizerOptions lopts;
   if (!options.config_path.empty()) {
-    NV_ASSIGN_OR_RETURN(eopts, estimator::LoadEstimatorOptions(options.config_path));
+    NV_ASSIGN_OR_RETURN(lopts, estimator::LoadLocalizerOptions(options.config_path));
   }
-  NV_ASSIGN_OR_RETURN(std::unique_ptr<Estimator> est, Estimator::Create(eopts, calib, noise));
+  if (options.map_synchronous >= 0) lopts.map.synchronous = options.map_synchronous == 1;
+  if (!options.descriptor.empty()) lopts.map.descriptor = options.descriptor;
+  const EstimatorOptions& eopts = lopts.estimator;
+  NV_ASSIGN_OR_RETURN(std::unique_ptr<Localizer> loc, Localizer::Create(lopts, calib, noise));
+  Estimator* est = &loc->estimator();
+
+  // Map plugins and the alignment.
+  std::optional<MapPlugins> plugins;
+  std::string alignment = options.map_alignment;
+  std::optional<Sim3d> T_map_world;
+  if (!options.map_dir.empty()) {
+    NV_ASSIGN_OR_RETURN(MapPlugins p, LoadMapPlugins(options, lopts.map));
+    plugins = std::move(p);
+    if (alignment == "auto") alignment = options.init == InitMode::kGroundTruth ? "identity" : "gt-first";
+    if (alignment == "identity") {
+      T_map_world = Sim3d::Identity();
+    } else if (alignment == "gt-first") {
+      if (data.groundtruth.empty()) {
+        return InvalidArgumentError(options.dataset_dir + ": --map-alignment gt-first needs ground truth");
+      }
+    } else {
+      NV_ASSIGN_OR_RETURN(Sim3d T, ParseMapAlignment(alignment));
+      T_map_world = T;
+    }
+    log << "map " << options.map_dir << ": renderer " << plugins->renderer_name << ", descriptor "
+        << plugins->descriptor_name << ", alignment " << alignment << ", "
+        << (lopts.map.synchronous ? "synchronous" : "worker thread") << "\n";
+  }
+  auto enable_map = [&](const Sim3d& T) -> Status {
+    Status s = loc->EnableMap(std::move(plugins->renderer), std::move(plugins->descriptor), T);
+    return s;
+  };
+  if (plugins && T_map_world) NV_RETURN_IF_ERROR(enable_map(*T_map_world));
 
   const int64_t td_ns = static_cast<int64_t>(std::llround(calib.time_offset_s * 1e9));
   const int64_t t_first_cam = data.cam0.front().t_ns;
@@ -167,11 +323,23 @@ Result<RunSummary> RunEstimator(const RunOptions& options, std::ostream& log) {
     }
     estimator::ImuState x;
     x.R_world_imu = g.T_world_imu.R();
-    x.p_world_imu = g.T_world_imu.p();
+    x.p_world_imu = g.T_world_imu.p() + options.init_position_offset_m;
     x.v_world_imu = g.v_world_imu;
-    x.bias_gyro = g.bias_gyro;
-    x.bias_accel = g.bias_accel;
-    NV_RETURN_IF_ERROR(est->InitializeFromState(g.t_ns, x));
+    x.bias_gyro = options.init_zero_bias ? Vec3::Zero() : g.bias_gyro;
+    x.bias_accel = options.init_zero_bias ? Vec3::Zero() : g.bias_accel;
+    if (options.init_position_sigma_m > 0) {
+      // The initializer's prior with a wider position block.
+      const estimator::InitializerOptions& o = eopts.initializer;
+      const double tilt = std::max(o.sigma_tilt_rad, 1e-4);
+      estimator::Vec15 d;
+      d << tilt, tilt, o.sigma_yaw_rad, Vec3::Constant(options.init_position_sigma_m),
+          Vec3::Constant(o.sigma_velocity_mps), Vec3::Constant(o.sigma_gyro_bias),
+          Vec3::Constant(o.sigma_accel_bias);
+      const estimator::Mat15 P = d.cwiseProduct(d).asDiagonal();
+      NV_RETURN_IF_ERROR(loc->InitializeFromState(g.t_ns, x, &P));
+    } else {
+      NV_RETURN_IF_ERROR(loc->InitializeFromState(g.t_ns, x));
+    }
   } else {
     // Static: all IMU from shortly before the first image (the detector looks back).
     const int64_t t_from = data.cam0[first_img].t_ns + td_ns -
@@ -180,17 +348,34 @@ Result<RunSummary> RunEstimator(const RunOptions& options, std::ostream& log) {
   }
 
   RunSummary summary;
+  summary.map_enabled = plugins.has_value();
+  if (plugins) {
+    summary.renderer_name = plugins->renderer_name;
+    summary.descriptor_name = plugins->descriptor_name;
+  }
   std::vector<StampedPose> poses;
-  std::map<std::string, std::vector<double>> times_wall, times_cpu;
+  std::map<std::string, std::vector<double>> times_wall, times_cpu, map_times;
   double sum_tracked = 0, sum_msckf = 0, sum_slam = 0;
+  auto record_jobs = [&](const std::vector<estimator::MapJobReport>& jobs) {
+    for (const estimator::MapJobReport& j : jobs) {
+      if (!j.ok) continue;
+      map_times["render"].push_back(j.timings.render_ms);
+      map_times["upsample"].push_back(j.timings.upsample_ms);
+      map_times["describe"].push_back(j.timings.describe_ms);
+      map_times["match"].push_back(j.timings.match_ms);
+      map_times["job"].push_back(j.timings.total_ms);
+      if (j.applied) map_times["map_update"].push_back(j.update_ms);
+    }
+  };
   bool was_initialized = est->initialized();
   const size_t total = data.cam0.size() - first_img;
+  int64_t t_first_pose = -1, t_last_pose = -1;
   for (size_t k = first_img; k < data.cam0.size() && data.cam0[k].t_ns <= t_end; ++k) {
     const ImageRecord& rec = data.cam0[k];
     const int64_t t_imu = rec.t_ns + td_ns;
     while (imu_i < data.imu.size()) {
       const ImuSample& s = data.imu[imu_i];
-      Status st = est->AddImu(s);
+      Status st = loc->AddImu(s);
       if (!st.ok()) {
         if (st.code() == StatusCode::kDataLoss) {
           ++summary.num_resets;
@@ -205,12 +390,27 @@ Result<RunSummary> RunEstimator(const RunOptions& options, std::ostream& log) {
     }
     const cv::Mat img = cv::imread(rec.path, cv::IMREAD_GRAYSCALE);
     if (img.empty()) return DataLossError(rec.path + ": cannot read the image");
-    Result<EstimatorOutput> out = est->AddImage(rec.t_ns, img);
-    if (!out.ok()) return out.status().WithContext(rec.path);
+    const Stopwatch vio_watch;
+    Result<estimator::LocalizerOutput> lout = loc->AddImage(rec.t_ns, img);
+    const double vio_wall_ms = vio_watch.WallMs();
+    const double vio_cpu_ms = vio_watch.CpuMs();
+    if (!lout.ok()) return lout.status().WithContext(rec.path);
+    record_jobs(lout->map_jobs);
+    const EstimatorOutput* out = &lout->estimate;
     ++summary.num_images;
     if (est->initialized() != was_initialized && !est->initialized()) ++summary.num_resets;
     was_initialized = est->initialized();
     if (out->tracking == TrackingState::kInitializing) continue;
+    if (plugins && !loc->map() && plugins->renderer) {
+      // gt-first: align the map once the estimator has a pose.
+      std::optional<SE3d> T_gt = GroundTruthAt(data.groundtruth, t_imu);
+      if (T_gt) {
+        const Sim3d T(T_gt.value() * out->T_world_imu.inverse());
+        NV_RETURN_IF_ERROR(enable_map(T));
+        log << "map aligned at t " << std::fixed << std::setprecision(2)
+            << static_cast<double>(rec.t_ns - t_first_cam) * 1e-9 << " s from the ground truth\n";
+      }
+    }
     if (summary.t_init_s < 0) summary.t_init_s = static_cast<double>(rec.t_ns - t_first_cam) * 1e-9 - options.start_s;
     if (out->tracking == TrackingState::kLost) ++summary.num_lost;
     if (out->zupt) ++summary.num_zupt;
@@ -220,6 +420,8 @@ Result<RunSummary> RunEstimator(const RunOptions& options, std::ostream& log) {
     p.cov_rotation = Mat3(out->pose_covariance.topLeftCorner<3, 3>());
     p.cov_position = Mat3(out->pose_covariance.bottomRightCorner<3, 3>());
     poses.push_back(p);
+    if (t_first_pose < 0) t_first_pose = rec.t_ns;
+    t_last_pose = rec.t_ns;
     for (auto [times, st] : {std::make_pair(&times_wall, &out->timings.wall_ms),
                              std::make_pair(&times_cpu, &out->timings.cpu_ms)}) {
       (*times)["tracking"].push_back(st->tracking);
@@ -230,6 +432,8 @@ Result<RunSummary> RunEstimator(const RunOptions& options, std::ostream& log) {
       (*times)["marginalization"].push_back(st->marginalization);
       (*times)["total"].push_back(st->total);
     }
+    times_wall["vio_thread"].push_back(vio_wall_ms);
+    times_cpu["vio_thread"].push_back(vio_cpu_ms);
     sum_tracked += out->features.tracked;
     sum_msckf += out->features.msckf_used;
     sum_slam += out->features.slam;
@@ -238,9 +442,19 @@ Result<RunSummary> RunEstimator(const RunOptions& options, std::ostream& log) {
           << std::setprecision(1) << static_cast<double>(rec.t_ns - t_first_cam) * 1e-9 << " s  "
           << estimator::TrackingStateName(out->tracking) << "  tracked " << out->features.tracked
           << "  msckf " << out->features.msckf_used << "  slam " << out->features.slam
-          << "  total " << std::setprecision(2) << out->timings.wall_ms.total << " ms\n";
+          << "  total " << std::setprecision(2) << out->timings.wall_ms.total << " ms";
+      if (const estimator::MapUpdater* m = loc->map()) {
+        const estimator::MapUpdaterStats ms = m->stats();
+        log << "  map applied " << ms.applied << "/" << ms.submitted << " inliers "
+            << (ms.applied ? static_cast<double>(ms.inliers) / ms.applied : 0.0);
+      }
+      log << "\n";
       log.flush();
     }
+  }
+  {
+    NV_ASSIGN_OR_RETURN(std::vector<estimator::MapJobReport> last, loc->Finish());
+    record_jobs(last);
   }
   summary.num_poses = static_cast<int>(poses.size());
   if (poses.empty()) {
@@ -250,9 +464,26 @@ Result<RunSummary> RunEstimator(const RunOptions& options, std::ostream& log) {
   NV_RETURN_IF_ERROR(WriteTumTrajectory(options.out_path, poses));
   for (auto& [k, v] : times_wall) summary.stages_wall[k] = ComputeStageStats(v);
   for (auto& [k, v] : times_cpu) summary.stages_cpu[k] = ComputeStageStats(v);
+  for (auto& [k, v] : map_times) summary.map_stages[k] = ComputeStageStats(v);
   summary.mean_tracked = sum_tracked / poses.size();
   summary.mean_msckf_used = sum_msckf / poses.size();
   summary.mean_slam = sum_slam / poses.size();
+  if (const estimator::MapUpdater* m = loc->map()) {
+    const estimator::MapUpdaterStats ms = m->stats();
+    summary.map_submitted = ms.submitted;
+    summary.map_dropped = ms.dropped;
+    summary.map_completed = ms.completed;
+    summary.map_failed = ms.failed;
+    summary.map_skipped = ms.skipped;
+    summary.map_stale = ms.stale;
+    summary.map_applied = ms.applied;
+    if (ms.applied > 0) {
+      summary.mean_matches_per_update = static_cast<double>(ms.matches) / ms.applied;
+      summary.mean_inliers_per_update = static_cast<double>(ms.inliers) / ms.applied;
+    }
+    const double span_s = static_cast<double>(t_last_pose - t_first_pose) * 1e-9;
+    if (span_s > 0) summary.map_rate_hz = static_cast<double>(ms.applied) / span_s;
+  }
   summary.seconds_total =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   if (!options.timing_json_path.empty()) {

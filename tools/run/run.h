@@ -23,7 +23,7 @@
 #include <string>
 #include <vector>
 
-#include "server/estimator/estimator.h"
+#include "server/estimator/localizer.h"
 #include "server/util/status.h"
 
 namespace nerfvins::run {
@@ -40,8 +40,36 @@ struct RunOptions {
   std::string calib_path;
   /// Kalibr IMU YAML; "" = <dataset_dir>/kalibr_imu_chain.yaml.
   std::string imu_calib_path;
-  /// Estimator options YAML (server/estimator/options.h); "" = defaults.
+  /// Estimator preset YAML (server/estimator/options.h keys, plus an
+  /// optional `map:` section of MapUpdaterOptions); "" = defaults.
   std::string config_path;
+  /// Prior map folder (docs/MAP_FORMAT.md). Non-empty turns on the NeRF-VINS
+  /// map update (server/estimator/map/map_updater.h).
+  std::string map_dir;
+  /// Renderer plugin (name or .so path); "" = the map's (map.yaml renderer.name).
+  std::string renderer;
+  /// Renderer configuration YAML file handed to the plugin ("" = none).
+  std::string renderer_config_path;
+  /// Descriptor plugin; "" = the preset's map.descriptor (default orb).
+  std::string descriptor;
+  /// Extra plugin directories, searched before $NERFVINS_PLUGIN_PATH and
+  /// <bin>/../lib/nerfvins/plugins.
+  std::vector<std::string> plugin_dirs;
+  /// T_map_world of the session: "auto" (identity with --init gt, gt-first
+  /// otherwise), "identity" (the run's world is the map's frame, as for a
+  /// sequence simulated in the mapping run's world with --init gt),
+  /// "gt-first" (from the first ground-truth pose and the estimate at the
+  /// same time: T_map_world = T_gt_imu(t0) * T_est_imu(t0)^-1), or explicit
+  /// "x y z qx qy qz qw [s]".
+  std::string map_alignment = "auto";
+  /// Overrides map.synchronous of the preset when set (tests, exact replays).
+  int map_synchronous = -1;  ///< -1 keep, 0 false, 1 true
+  /// --init gt perturbations (robustness tests): added to the ground-truth
+  /// position; the biases start at zero instead of the ground truth's;
+  /// a position prior sigma (0 = the initializer's default).
+  Vec3 init_position_offset_m = Vec3::Zero();
+  bool init_zero_bias = false;
+  double init_position_sigma_m = 0.0;
   InitMode init = InitMode::kStatic;
   /// TUM output with covariance columns. Required.
   std::string out_path;
@@ -87,6 +115,20 @@ struct RunSummary {
   /// Mean feature counts per image after initialization.
   double mean_tracked = 0, mean_msckf_used = 0, mean_slam = 0;
 
+  /// Map updates (with --map): per job (wall, on the worker or inline):
+  /// render, upsample, describe (both images), match (+ geometric check),
+  /// job; and map_update, the filter time on the estimator thread. Also
+  /// "vio_thread": the estimator thread's wall time per image including the
+  /// map updates it applied (the figure to compare against VIO-only "total").
+  bool map_enabled = false;
+  std::string renderer_name, descriptor_name;
+  std::map<std::string, StageStats> map_stages;
+  int64_t map_submitted = 0, map_dropped = 0, map_completed = 0, map_failed = 0,
+          map_skipped = 0, map_stale = 0, map_applied = 0;
+  double mean_matches_per_update = 0;  ///< over applied jobs
+  double mean_inliers_per_update = 0;
+  double map_rate_hz = 0;  ///< applied map updates per second of sequence time
+
   /// The timing table (median and p95 per stage) and counts.
   std::string BriefReport() const;
 };
@@ -94,6 +136,9 @@ struct RunSummary {
 /// Runs the estimator. Progress lines go to `log`. Errors name the file, the
 /// image or the option that was wrong.
 Result<RunSummary> RunEstimator(const RunOptions& options, std::ostream& log);
+
+/// "x y z qx qy qz qw [s]" -> T_map_world (the --map-alignment value).
+Result<Sim3d> ParseMapAlignment(const std::string& text);
 
 /// Median / p95 / mean / max of a list (zeros when empty).
 StageStats ComputeStageStats(std::vector<double> values);
