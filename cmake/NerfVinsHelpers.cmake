@@ -62,12 +62,24 @@ function(nerfvins_add_test name)
   endif()
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_DEPS} NerfVins::testkit GTest::gtest GTest::gtest_main)
+  # gtest_discover_tests splits list-valued PROPERTIES (`LABELS unit slow`
+  # would reach ctest as `unit` plus a stray property `slow`), so the labels
+  # are set by a second include file that runs after the discovered tests are
+  # added, from the list the discovery defines (<name>_TESTS). The executable's
+  # name prefixes every test name, so two executables built from one source
+  # (a quick and a slow variant) never share a ctest name.
   gtest_discover_tests(${name}
+    TEST_PREFIX "${name}."
     DISCOVERY_TIMEOUT 60
     PROPERTIES
-      LABELS "${ARG_LABELS}"
       TIMEOUT ${ARG_TIMEOUT}
       SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
+  set(_nv_labels_file "${CMAKE_CURRENT_BINARY_DIR}/${name}_labels.cmake")
+  file(WRITE "${_nv_labels_file}"
+    "if(DEFINED ${name}_TESTS)\n"
+    "  set_tests_properties(\${${name}_TESTS} PROPERTIES LABELS \"${ARG_LABELS}\")\n"
+    "endif()\n")
+  set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES "${_nv_labels_file}")
 endfunction()
 include(${CMAKE_CURRENT_LIST_DIR}/subdirs.cmake)
 

@@ -1,5 +1,6 @@
 #include "server/estimator/localizer.h"
 
+#include <filesystem>
 #include <fstream>
 #include <sstream>
 
@@ -12,9 +13,53 @@ Status LocalizerOptions::Validate() const {
   return map.Validate("map");
 }
 
+namespace {
+
+/// Deep merge: the keys of `over` replace those of `base`; nested mappings
+/// merge key by key, anything else (scalars, sequences) is replaced whole.
+YAML::Node MergeYaml(const YAML::Node& base, const YAML::Node& over) {
+  if (!base.IsMap() || !over.IsMap()) return YAML::Clone(over);
+  YAML::Node out = YAML::Clone(base);
+  for (const auto& kv : over) {
+    const std::string key = kv.first.as<std::string>();
+    if (out[key].IsDefined() && out[key].IsMap() && kv.second.IsMap()) {
+      out[key] = MergeYaml(out[key], kv.second);
+    } else {
+      out[key] = YAML::Clone(kv.second);
+    }
+  }
+  return out;
+}
+
+/// Resolves `base: <file>` chains (relative to the including file's folder;
+/// strings only, no cycles, depth <= 8).
+Result<YAML::Node> ResolveBase(YAML::Node root, const std::string& origin, int depth) {
+  if (!root.IsMap() || !root["base"].IsDefined()) return root;
+  if (depth >= 8) return InvalidArgumentError(origin + ": base: presets nest deeper than 8 (a cycle?)");
+  if (!root["base"].IsScalar()) return InvalidArgumentError(origin + ": base must be a file name");
+  std::filesystem::path base_path = root["base"].as<std::string>();
+  if (base_path.is_relative()) {
+    const std::filesystem::path dir = std::filesystem::path(origin).parent_path();
+    base_path = dir / base_path;
+  }
+  std::ifstream in(base_path);
+  if (!in) return NotFoundError(origin + ": base: cannot open '" + base_path.string() + "'");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  NV_ASSIGN_OR_RETURN(YAML::Node base, YamlReader::ParseString(ss.str(), base_path.string()));
+  NV_ASSIGN_OR_RETURN(base, ResolveBase(base, base_path.string(), depth + 1));
+  root.remove("base");
+  if (base.IsNull()) return root;
+  if (!base.IsMap()) return InvalidArgumentError(base_path.string() + ": a preset must be a mapping");
+  return MergeYaml(base, root);
+}
+
+}  // namespace
+
 Result<LocalizerOptions> LoadLocalizerOptionsFromString(const std::string& yaml,
                                                         const std::string& origin) {
-  NV_ASSIGN_OR_RETURN(YAML::Node root, YamlReader::ParseString(yaml, origin));
+  NV_ASSIGN_OR_RETURN(YAML::Node parsed, YamlReader::ParseString(yaml, origin));
+  NV_ASSIGN_OR_RETURN(YAML::Node root, ResolveBase(parsed, origin, 0));
   LocalizerOptions out;
   if (root.IsMap() && root["map"].IsDefined()) {
     YamlReader r(root["map"], "map");

@@ -27,7 +27,9 @@ struct LocalizerOptions {
 };
 
 /// A preset YAML: the EstimatorOptions keys at the top level and an optional
-/// `map:` mapping (MapUpdaterOptions). Errors name the origin and key path.
+/// `map:` mapping (MapUpdaterOptions). `base: other.yaml` (relative to the
+/// file's folder) loads that preset first; this file's keys then override it
+/// (nested mappings merge key by key). Errors name the origin and key path.
 Result<LocalizerOptions> LoadLocalizerOptionsFromString(const std::string& yaml,
                                                         const std::string& origin = "<string>");
 Result<LocalizerOptions> LoadLocalizerOptions(const std::string& path);
