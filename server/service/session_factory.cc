@@ -96,9 +96,9 @@ Result<std::shared_ptr<const ServerResources>> PrepareServerResources(
   res->plugin_host = std::make_unique<PluginHost>(std::move(*host));
   res->maps = std::make_unique<MapCatalog>(options.maps, options.plugins.default_descriptor);
   if (!options.estimator.default_preset.empty()) {
-    Result<estimator::EstimatorOptions> p = LoadPreset(*res, options.estimator.default_preset);
+    Result<estimator::LocalizerOptions> p = LoadPreset(*res, options.estimator.default_preset);
     if (!p.ok()) return p.status().WithContext("estimator.default_preset");
-    res->default_estimator = *p;
+    res->default_options = *p;
   }
   if (!options.maps.dir.empty()) {
     if (!fs::is_directory(options.maps.dir, ec))
@@ -116,7 +116,7 @@ Result<std::shared_ptr<const ServerResources>> PrepareServerResources(
   return std::shared_ptr<const ServerResources>(std::move(res));
 }
 
-Result<estimator::EstimatorOptions> LoadPreset(const ServerResources& res,
+Result<estimator::LocalizerOptions> LoadPreset(const ServerResources& res,
                                                const std::string& name) {
   if (!ValidName(name))
     return InvalidArgumentError("preset name '" + name +
@@ -130,7 +130,7 @@ Result<estimator::EstimatorOptions> LoadPreset(const ServerResources& res,
   if (!fs::is_regular_file(path, ec))
     return NotFoundError("unknown estimator preset '" + name + "' (no " + path +
                          "; presets: " + Join(PresetNames(dir)) + ")");
-  Result<estimator::EstimatorOptions> o = estimator::LoadEstimatorOptions(path);
+  Result<estimator::LocalizerOptions> o = estimator::LoadLocalizerOptions(path);
   if (!o.ok()) {
     // A broken preset file is the server's problem, not the client's.
     return InternalError("estimator preset '" + name + "': " + o.status().message());
@@ -193,10 +193,13 @@ Result<SessionSetup> ResolveSessionOpen(const ServerResources& res, const pb::Se
 
   // ---- estimator options --------------------------------------------------------
   setup.preset = open.preset().empty() ? opt.estimator.default_preset : open.preset();
-  if (open.preset().empty()) {
-    pc.estimator = res.default_estimator;
-  } else {
-    NV_ASSIGN_OR_RETURN(pc.estimator, LoadPreset(res, open.preset()));
+  {
+    estimator::LocalizerOptions preset = res.default_options;
+    if (!open.preset().empty()) {
+      NV_ASSIGN_OR_RETURN(preset, LoadPreset(res, open.preset()));
+    }
+    pc.estimator = preset.estimator;
+    pc.map_updater = preset.map;
   }
   if (!open.estimator_overrides_yaml().empty()) {
     NV_ASSIGN_OR_RETURN(pc.estimator,
@@ -250,8 +253,12 @@ Result<SessionSetup> ResolveSessionOpen(const ServerResources& res, const pb::Se
         "map session '" + open.map_id() +
         "' has no descriptor plugin (the server sets no default; choose one in "
         "open.plugins.descriptor_plugin where allowed)");
+  // The preset's descriptor configuration applies to the preset's descriptor.
+  const std::string descriptor_config =
+      descriptor == pc.map_updater.descriptor ? pc.map_updater.descriptor_config : std::string();
+  pc.map_updater.descriptor = descriptor;
   Result<std::unique_ptr<PluginDescriptorExtractor>> d =
-      res.plugin_host->CreateDescriptor(descriptor);
+      res.plugin_host->CreateDescriptor(descriptor, descriptor_config);
   if (!d.ok()) return d.status().WithContext("map '" + open.map_id() + "'");
   ctx->renderer = std::move(*r);
   ctx->descriptor = std::move(*d);

@@ -26,6 +26,7 @@
 #include <vector>
 
 #include "nerfvins/v1/localization.pb.h"
+#include "server/estimator/localizer.h"
 #include "server/estimator/options.h"
 #include "server/plugin_host/plugin_host.h"
 #include "server/sensor/types.h"
@@ -46,7 +47,9 @@ struct ServerResources {
   ServerOptions options;
   std::vector<std::string> tokens;  ///< empty = auth disabled
   std::map<std::string, SensorCalibrationValue> calibrations;
-  estimator::EstimatorOptions default_estimator;  ///< the default preset (or built-in defaults)
+  /// The default preset (estimator options + its `map:` section), or the
+  /// built-in defaults.
+  estimator::LocalizerOptions default_options;
   std::unique_ptr<PluginHost> plugin_host;
   std::unique_ptr<MapCatalog> maps;
 };
@@ -55,7 +58,7 @@ Result<std::shared_ptr<const ServerResources>> PrepareServerResources(const Serv
 
 /// Loads <presets_dir>/<name>.yaml. INVALID_ARGUMENT for a bad name, NOT_FOUND
 /// for a missing preset (listing the presets there).
-Result<estimator::EstimatorOptions> LoadPreset(const ServerResources& res, const std::string& name);
+Result<estimator::LocalizerOptions> LoadPreset(const ServerResources& res, const std::string& name);
 
 /// `overrides_yaml` merged key by key over `base` (mappings merge
 /// recursively, other values replace), then loaded and validated. Errors

@@ -2,26 +2,14 @@
 
 namespace nerfvins::service {
 
-namespace {
-
-// The map update (render beside the camera, match, fuse) is not in this
-// server yet. Replace this refusal with the Localizer (Estimator + map
-// updater) when it lands.
-constexpr const char* kMapUpdateUnavailable =
-    "map sessions are not available yet: this server has no map updater (the NeRF-VINS render / "
-    "match / fuse step); open a VIO-only session (empty map_id)";
-
-}  // namespace
-
 Result<std::unique_ptr<SessionPipeline>> SessionPipeline::Create(PipelineConfig config) {
-  if (config.map)
-    return UnimplementedError(std::string("map '") + config.map->map.id +
-                              "': " + kMapUpdateUnavailable);
-
-  Result<std::unique_ptr<estimator::Estimator>> est =
-      estimator::Estimator::Create(config.estimator, config.calibration, config.imu_noise);
-  if (!est.ok()) {
-    const Status& s = est.status();
+  estimator::LocalizerOptions lo;
+  lo.estimator = config.estimator;
+  lo.map = config.map_updater;
+  Result<std::unique_ptr<estimator::Localizer>> loc =
+      estimator::Localizer::Create(lo, config.calibration, config.imu_noise);
+  if (!loc.ok()) {
+    const Status& s = loc.status();
     return Status(s.code() == StatusCode::kOk ? StatusCode::kInternal : s.code(), s.message());
   }
   if (config.initial_state) {
@@ -36,33 +24,45 @@ Result<std::unique_ptr<SessionPipeline>> SessionPipeline::Create(PipelineConfig 
     if (init.sigmas.size() == 15) {
       estimator::Mat15 P = estimator::Mat15::Zero();
       for (int i = 0; i < 15; ++i) P(i, i) = init.sigmas[i] * init.sigmas[i];
-      s = (*est)->InitializeFromState(init.t_ns, x, &P);
+      s = (*loc)->InitializeFromState(init.t_ns, x, &P);
     } else {
-      s = (*est)->InitializeFromState(init.t_ns, x);
+      s = (*loc)->InitializeFromState(init.t_ns, x);
     }
     if (!s.ok()) return s.WithContext("open.initial_state");
   }
-  return std::unique_ptr<SessionPipeline>(
-      new SessionPipeline(std::move(*est), std::move(config.map)));
+  std::optional<Sim3d> T_map_world;
+  if (config.map) {
+    MapSessionContext& ctx = *config.map;
+    T_map_world = ctx.T_map_world;
+    Status s = (*loc)->EnableMap(std::move(ctx.renderer), std::move(ctx.descriptor), ctx.T_map_world);
+    if (!s.ok()) return s.WithContext("map '" + ctx.map.id + "'");
+  }
+  return std::unique_ptr<SessionPipeline>(new SessionPipeline(std::move(*loc), T_map_world));
 }
 
 std::optional<SE3d> SessionPipeline::ToMap(const SE3d& T_world_imu) const {
-  if (!map_) return std::nullopt;
-  return map_->T_map_world * T_world_imu;
+  if (!T_map_world_) return std::nullopt;
+  return *T_map_world_ * T_world_imu;
 }
 
-Status SessionPipeline::AddImu(const ImuSample& sample) { return estimator_->AddImu(sample); }
+estimator::MapUpdaterStats SessionPipeline::map_stats() const {
+  const estimator::MapUpdater* m = localizer_->map();
+  return m ? m->stats() : estimator::MapUpdaterStats{};
+}
+
+Status SessionPipeline::AddImu(const ImuSample& sample) { return localizer_->AddImu(sample); }
 
 Result<PipelineOutput> SessionPipeline::AddFrame(int64_t t_ns, const cv::Mat& image) {
-  NV_ASSIGN_OR_RETURN(estimator::EstimatorOutput est, estimator_->AddImage(t_ns, image));
+  NV_ASSIGN_OR_RETURN(estimator::LocalizerOutput lo, localizer_->AddImage(t_ns, image));
   PipelineOutput out;
-  out.estimate = std::move(est);
-  if (estimator_->initialized()) out.T_map_imu = ToMap(out.estimate.T_world_imu);
+  out.estimate = std::move(lo.estimate);
+  out.num_map_matches = lo.map_matches;
+  if (localizer_->estimator().initialized()) out.T_map_imu = ToMap(out.estimate.T_world_imu);
   return out;
 }
 
 Result<PipelinePrediction> SessionPipeline::Predict(int64_t t_imu_ns) const {
-  NV_ASSIGN_OR_RETURN(estimator::PredictedPose p, estimator_->PredictAt(t_imu_ns));
+  NV_ASSIGN_OR_RETURN(estimator::PredictedPose p, localizer_->estimator().PredictAt(t_imu_ns));
   PipelinePrediction out;
   out.predicted = p;
   out.T_map_imu = ToMap(p.T_world_imu);

@@ -5,14 +5,14 @@
 // mean-only predictions (Predict). Everything else in server/service is
 // transport, queues and conversion.
 //
-// VIO sessions run nerfvins::estimator::Estimator directly. Map sessions
-// (a map id in SessionOpen) carry a MapSessionContext: the map, the session's
-// alignment T_map_world (Sim(3)) and the renderer + descriptor plugin
-// instances created for the session. The NeRF-VINS map update (render the
-// map beside the camera, match, fuse: DESIGN.md "Estimator" steps 1-4) is not
-// part of this server yet, so Create() refuses map sessions with
-// UNIMPLEMENTED (see kMapUpdateUnavailable in session_pipeline.cc: the one
-// line to replace when the Localizer = Estimator + map updater lands).
+// Every session runs a nerfvins::estimator::Localizer (server/estimator/
+// localizer.h): the MSCKF estimator, plus for map sessions (a map id in
+// SessionOpen) the NeRF-VINS map updater (render the map beside the camera,
+// match, fuse: DESIGN.md "Estimator" steps 1-4) with the renderer and
+// descriptor plugin instances of the session's MapSessionContext and its
+// alignment T_map_world (Sim(3)). The map updater's render + match worker is
+// the session's second thread (queue of one job, latest wins) unless the
+// preset sets map.synchronous.
 //
 // Outputs for map sessions carry T_map_imu = T_map_world * T_world_imu
 // (Sim3d * SE3d: the rotation R_map_world R_world_imu, the position
@@ -28,6 +28,7 @@
 #include <string>
 
 #include "server/estimator/estimator.h"
+#include "server/estimator/localizer.h"
 #include "server/estimator/interfaces/descriptor.h"
 #include "server/estimator/interfaces/renderer.h"
 #include "server/estimator/options.h"
@@ -49,6 +50,8 @@ struct MapSessionContext {
 
 struct PipelineConfig {
   estimator::EstimatorOptions estimator;
+  /// The map update of map sessions (the preset's `map:` section).
+  estimator::MapUpdaterOptions map_updater;
   CameraCalibration calibration;
   ImuNoise imu_noise;
   /// Absent: static initialization from the IMU.
@@ -71,9 +74,9 @@ struct PipelinePrediction {
 
 class SessionPipeline {
  public:
-  /// Creates the estimator (validating options and calibration) and applies
-  /// the initial state. INVALID_ARGUMENT for bad options / calibration / state;
-  /// UNIMPLEMENTED for map sessions until the map update is available.
+  /// Creates the estimator (validating options and calibration), applies the
+  /// initial state and, for map sessions, starts the map updater.
+  /// INVALID_ARGUMENT for bad options / calibration / state.
   static Result<std::unique_ptr<SessionPipeline>> Create(PipelineConfig config);
 
   /// One IMU sample (stamps strictly increasing, checked by the caller).
@@ -89,18 +92,20 @@ class SessionPipeline {
   /// while not initialized.
   Result<PipelinePrediction> Predict(int64_t t_imu_ns) const;
 
-  bool initialized() const { return estimator_->initialized(); }
-  bool is_map_session() const { return map_ != nullptr; }
-  const CameraCalibration& calibration() const { return estimator_->calibration(); }
-  const estimator::EstimatorOptions& options() const { return estimator_->options(); }
+  bool initialized() const { return localizer_->estimator().initialized(); }
+  bool is_map_session() const { return T_map_world_.has_value(); }
+  const CameraCalibration& calibration() const { return localizer_->estimator().calibration(); }
+  const estimator::EstimatorOptions& options() const { return localizer_->estimator().options(); }
+  /// Map update counters (zeros for VIO sessions).
+  estimator::MapUpdaterStats map_stats() const;
 
  private:
-  SessionPipeline(std::unique_ptr<estimator::Estimator> est, std::unique_ptr<MapSessionContext> map)
-      : estimator_(std::move(est)), map_(std::move(map)) {}
+  SessionPipeline(std::unique_ptr<estimator::Localizer> loc, std::optional<Sim3d> T_map_world)
+      : localizer_(std::move(loc)), T_map_world_(T_map_world) {}
   std::optional<SE3d> ToMap(const SE3d& T_world_imu) const;
 
-  std::unique_ptr<estimator::Estimator> estimator_;
-  std::unique_ptr<MapSessionContext> map_;
+  std::unique_ptr<estimator::Localizer> localizer_;
+  std::optional<Sim3d> T_map_world_;
 };
 
 }  // namespace nerfvins::service

@@ -278,16 +278,16 @@ pb::SessionOpen MapOpen(const SyntheticStream& data, const std::string& map_id) 
   return open;
 }
 
-TEST(StatusCodes, MapSessionFindsTheMapAndPluginsThenIsUnimplemented) {
+TEST(StatusCodes, MapSessionFindsTheMapAndPluginsAndStreamsMapPoses) {
   if (!TestPluginsBuilt())
     GTEST_SKIP() << "SKIPPED: plugins/testing not built (target nerfvins_testing_plugins)";
   ServerOptions o = TestServerOptions();
   o.maps.dir = MakeMaps("stub");
   o.plugins.default_descriptor = "testgrid";
+  TestServer srv = StartTestServer(o);
+  ASSERT_TRUE(srv.server);
+  auto stub = MakeStub(srv.address);
   {
-    TestServer srv = StartTestServer(o);
-    ASSERT_TRUE(srv.server);
-    auto stub = MakeStub(srv.address);
     grpc::ClientContext ctx;
     pb::ListMapsResponse r;
     ASSERT_TRUE(stub->ListMaps(&ctx, pb::ListMapsRequest(), &r).ok());
@@ -298,9 +298,29 @@ TEST(StatusCodes, MapSessionFindsTheMapAndPluginsThenIsUnimplemented) {
     EXPECT_EQ(r.maps(1).descriptor_plugin(), "testgrid");
     EXPECT_EQ(r.maps(1).num_keyframes(), 12);
   }
-  RunWithBystander(
-      o, [](RawStream& b, const SyntheticStream& data) { b.WriteOpen(MapOpen(data, "room")); },
-      {grpc::StatusCode::UNIMPLEMENTED, {"map 'room'", "map sessions are not available yet"}});
+  // The map session runs the estimator with the map updater (the stub's
+  // renders need not match anything: the VIO goes on) and reports every pose
+  // in the map frame too: T_map_imu = T_map_world * T_world_imu.
+  const SyntheticStream data = Data();
+  RawStream s(stub.get());
+  pb::SessionOpen open = MapOpen(data, "room");
+  open.set_lossless(true);
+  SendAll(s, data, open);
+  const grpc::Status st = s.Finish();
+  ASSERT_TRUE(st.ok()) << st.error_message();
+  EXPECT_EQ(s.poses(), static_cast<int>(data.frame_t_ns.size()));
+  int checked = 0;
+  for (const pb::ServerMessage& m : s.messages()) {
+    if (!m.has_pose() || !m.pose().has_t_map_imu()) continue;
+    const pb::Pose& w = m.pose().t_world_imu();
+    const pb::Pose& mp = m.pose().t_map_imu();
+    // Sim3(2, I, (1, 2, 3)): p_map = 2 p_world + (1, 2, 3).
+    EXPECT_NEAR(mp.position().x(), 2 * w.position().x() + 1, 1e-9);
+    EXPECT_NEAR(mp.position().y(), 2 * w.position().y() + 2, 1e-9);
+    EXPECT_NEAR(mp.position().z(), 2 * w.position().z() + 3, 1e-9);
+    ++checked;
+  }
+  EXPECT_GT(checked, 0) << "no pose carried T_map_imu";
 }
 
 TEST(StatusCodes, NotFoundUnknownDescriptorPlugin) {
