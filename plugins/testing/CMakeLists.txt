@@ -14,6 +14,11 @@ foreach(_p ${_test_plugins})
 endforeach()
 nerfvins_add_plugin(descriptor_testgrid SOURCES descriptor_testgrid.cc DEPS yaml-cpp NO_INSTALL)
 list(APPEND _test_plugins descriptor_testgrid)
+# "flaky": a correct renderer that fails every N-th render and/or is slow
+# (map-update robustness tests).
+nerfvins_add_plugin(renderer_flaky SOURCES renderer_flaky.cc DEPS yaml-cpp NO_INSTALL)
+target_include_directories(nerfvins_renderer_flaky PRIVATE ${PROJECT_SOURCE_DIR})
+list(APPEND _test_plugins renderer_flaky)
 
 # One target that builds them all; tests that load them depend on it.
 set(_targets)

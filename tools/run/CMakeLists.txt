@@ -16,6 +16,19 @@ if(TARGET nerfvins_sim AND TARGET nerfvins_eval)
   if(TARGET run_sim_long_test)
     target_compile_definitions(run_sim_long_test PRIVATE NV_SIM_SECONDS=20.0)
   endif()
+  # The map update end to end (issue 4): simulated segment + mesh map, the
+  # flaky test renderer, descriptor swap by preset.
+  # (tools/map is added after this folder: NerfVins::map resolves at generate time.)
+  nerfvins_add_test(map_run_test SOURCES map_run_test.cc
+    DEPS NerfVins::run NerfVins::sim NerfVins::eval NerfVins::map LABELS integration TIMEOUT 900)
+  if(TARGET map_run_test)
+    foreach(_p nerfvins_renderer_mesh nerfvins_descriptor_orb nerfvins_descriptor_akaze
+               nerfvins_testing_plugins)
+      if(TARGET ${_p})
+        add_dependencies(map_run_test ${_p})
+      endif()
+    endforeach()
+  endif()
   foreach(_t run_sim_test run_sim_long_test)
     if(TARGET ${_t} AND TARGET nerfvins_renderer_mesh)
       add_dependencies(${_t} nerfvins_renderer_mesh)
