@@ -292,8 +292,13 @@ Result<StreamSummary> RunStream(const StreamOptions& o, std::ostream& log) {
   summary.poses_received = (*session)->poses_received();
   if (auto s = (*session)->summary()) summary.frames_dropped = s->frames_dropped;
   double sum_latency = 0;
+  int64_t sum_map_matches = 0;
   for (const PoseUpdate& p : poses) {
     sum_latency += p.latency_ms;
+    if (p.num_map_matches > 0) {
+      ++summary.poses_with_map_matches;
+      sum_map_matches += p.num_map_matches;
+    }
     summary.max_latency_ms = std::max(summary.max_latency_ms, p.latency_ms);
     if (p.tracking == TrackingState::kInitializing || p.tracking == TrackingState::kUnspecified)
       continue;
@@ -305,6 +310,12 @@ Result<StreamSummary> RunStream(const StreamOptions& o, std::ostream& log) {
     summary.trajectory.push_back(sp);
   }
   summary.mean_latency_ms = poses.empty() ? 0.0 : sum_latency / static_cast<double>(poses.size());
+  if (summary.poses_with_map_matches > 0) {
+    summary.mean_map_matches =
+        static_cast<double>(sum_map_matches) / static_cast<double>(summary.poses_with_map_matches);
+    const double span_s = poses.size() > 1 ? NsToSec(poses.back().t_ns - poses.front().t_ns) : 0.0;
+    if (span_s > 0) summary.map_update_rate_hz = static_cast<double>(summary.poses_with_map_matches) / span_s;
+  }
   summary.seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   if (!o.out_path.empty()) NV_RETURN_IF_ERROR(WriteTumTrajectory(o.out_path, summary.trajectory));
@@ -313,6 +324,11 @@ Result<StreamSummary> RunStream(const StreamOptions& o, std::ostream& log) {
       << summary.mean_latency_ms << " ms / max " << summary.max_latency_ms << " ms, "
       << summary.seconds << " s" << (o.out_path.empty() ? std::string() : ", wrote " + o.out_path)
       << "\n";
+  if (!o.map_id.empty()) {
+    log << "map '" << o.map_id << "': " << summary.poses_with_map_matches << " of " << poses.size()
+        << " poses fused map matches (" << std::setprecision(2) << summary.map_update_rate_hz
+        << " Hz), " << std::setprecision(1) << summary.mean_map_matches << " matches each\n";
+  }
   return summary;
 }
 

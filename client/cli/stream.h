@@ -80,6 +80,11 @@ struct StreamSummary {
   int64_t frames_dropped = 0;  ///< as the server reported
   double mean_latency_ms = 0;
   double max_latency_ms = 0;
+  /// Map sessions: poses whose frame fused map matches, the mean number of
+  /// matches over those, and their rate over the stream's sensor time.
+  int64_t poses_with_map_matches = 0;
+  double mean_map_matches = 0;
+  double map_update_rate_hz = 0;
   double seconds = 0;
   std::vector<StampedPose> trajectory;  ///< what was written to out_path
 };

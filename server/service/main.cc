@@ -9,6 +9,7 @@
 #include <spdlog/spdlog.h>
 
 #include <CLI/CLI.hpp>
+#include <filesystem>
 #include <csignal>
 #include <cstdio>
 #include <fstream>
@@ -21,7 +22,7 @@
 int main(int argc, char** argv) {
   using namespace nerfvins;
   CLI::App app{"nerfvins-server: NeRF-VINS localization server (gRPC nerfvins.v1.Localization)"};
-  std::string config_path, listen, log_level, port_file;
+  std::string config_path, listen, log_level, port_file, maps_dir;
   bool check_only = false;
   app.add_option("--config", config_path, "server config YAML (see config/server.yaml)")
       ->required();
@@ -29,6 +30,9 @@ int main(int argc, char** argv) {
   app.add_option("--log-level", log_level,
                  "override `log_level` (trace|debug|info|warn|error|critical|off)");
   app.add_option("--port-file", port_file, "write the bound port to this file once listening");
+  app.add_option("--maps-dir", maps_dir,
+                 "override `maps.dir` (a folder of map folders; absolute, or relative to the "
+                 "working directory)");
   app.add_flag("--check-config", check_only,
                "validate the config (files, presets, plugins) and exit");
   CLI11_PARSE(app, argc, argv);
@@ -47,9 +51,10 @@ int main(int argc, char** argv) {
   }
   if (!listen.empty()) options->listen = listen;
   if (!log_level.empty()) options->log_level = log_level;
+  if (!maps_dir.empty()) options->maps.dir = std::filesystem::absolute(maps_dir).string();
   if (Status s = options->Validate(); !s.ok()) {
     std::cerr << "nerfvins-server: invalid option: " << s.message()
-              << " (from --listen / --log-level or " << config_path << ")\n";
+              << " (from --listen / --log-level / --maps-dir or " << config_path << ")\n";
     return 2;
   }
   spdlog::set_level(spdlog::level::from_str(options->log_level));
