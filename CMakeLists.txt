@@ -76,6 +76,7 @@ find_package(Protobuf REQUIRED)
 find_package(gRPC CONFIG REQUIRED)
 
 include(cmake/NerfVinsHelpers.cmake)
+include(cmake/NerfVinsInstall.cmake)  # install rules + the CMake package (find_package(NerfVins))
 
 if(NERFVINS_BUILD_TESTS)
   enable_testing()

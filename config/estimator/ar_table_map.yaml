@@ -7,7 +7,7 @@ map:
   baseline_m: 0.10          # the virtual camera 10 cm to the right (paper)
   render_scale: 0.5         # render at half resolution, then upsample
   upsampler: bicubic        # or fsrcnn with fsrcnn_model (../shared/models/fsrcnn)
-  every_n_frames: 1
+  every_n_frames: 3         # every 3rd image (~10 Hz): consecutive renders have correlated errors
   descriptor: orb
   max_features: 600
   min_inliers: 8
