@@ -92,7 +92,7 @@ printf 'preset: demo\n' > "$OUT/nerf_demo.yaml"
   --resolution 212x120 --out "$OUT/maps/demo_nerf" --name demo_nerf --force 2>&1 |
   tee "$LOGS/map.log" | grep --line-buffered -E '^\[nerf\]|keyframes|held-out|PSNR' || true
 [[ ${PIPESTATUS[0]} -eq 0 ]] || fail "NeRF map" "nerfvins-map build failed" "$LOGS/map.log"
-PSNR=$(grep -E '^ *psnr_heldout:' "$OUT/maps/demo_nerf/map.yaml" | head -1 | awk '{print $2}')
+PSNR=$(grep -E '^ *psnr_heldout:' "$OUT/maps/demo_nerf/map.yaml" | head -1 | awk '{printf "%.2f", $2}')
 
 # ---- 3. server ----------------------------------------------------------------------------
 say "step 3/6: starting nerfvins-server on loopback (config/server.yaml, maps $OUT/maps)"
