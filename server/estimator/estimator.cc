@@ -543,6 +543,7 @@ Result<EstimatorOutput> Estimator::ProcessFrame(int64_t t_cam, const StageTiming
         pending_fixed_.erase(it);
       }
     }
+    slam_.AddDriftNoise(&state_, Vec2(calib_.camera.fx(), calib_.camera.fy()));
     st = slam_.Update(&state_, t_cam, obs, &sstats);
     if (st.ok() && !fixed.empty()) st = slam_.UpdateFixed(&state_, fixed, &sstats);
     if (!st.ok()) return fail(st);

@@ -19,7 +19,8 @@
 //   5. clone the IMU pose (stochastic cloning; with time-offset Jacobian);
 //   6. MSCKF update with the tracks lost in this image and the tracks seen by
 //      the oldest clone when the window is full (minus SLAM candidates);
-//   7. SLAM update of the SLAM features seen in this image; delayed
+//   7. SLAM update of the SLAM features seen in this image (after the
+//      track-drift process noise, slam.pixel_drift_sigma); delayed
 //      initialization of long tracks up to slam.max_features; removal of lost
 //      SLAM features;
 //   8. marginalize the oldest clone when the window holds more than

@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+
 #include "server/estimator/feature_update.h"
 #include "server/estimator/slam_features.h"
 #include "tests/testkit/testkit.h"
@@ -348,6 +350,48 @@ TEST(MeasurementTest, ReanchoringMovesTheFeatureAndItsCovariance) {
     r += v->size;
   }
   EXPECT_MATRIX_NEAR(st.P().block(vf->offset, vb->offset, 3, 6), J * PvB, 1e-9);
+}
+
+TEST(MeasurementTest, SlamDriftNoiseInflatesOnlyTheBearings) {
+  Vec3 pw;
+  State st = MakeState(&pw);
+  const int64_t A = 1000;
+  for (FeatureId id : {FeatureId(5), FeatureId(6)}) {
+    SlamFeature f;
+    f.id = id;
+    f.anchor_t_ns = A;
+    const Clone& ca = st.clones.at(A);
+    f.f = WorldToAnchored(pw, ca.R_world_imu, ca.p_world_imu, st.R_imu_cam, st.p_imu_cam);
+    f.f_fej = f.f;
+    ASSERT_TRUE(st.AddVariable(VarType::kSlamFeature, static_cast<int64_t>(id), 3,
+                               {{VarType::kClone, A, Eigen::MatrixXd::Random(3, 6) * 0.01}},
+                               Eigen::MatrixXd::Identity(3, 3) * 1e-4).ok());
+    st.slam[id] = f;
+  }
+  const Eigen::MatrixXd before = st.P();
+  const Vec2 focal(400.0, 500.0);
+  // Off (the default): nothing changes.
+  SlamFeatures off(SlamOptions{}, LinearizationOptions{}, TriangulationOptions{});
+  off.AddDriftNoise(&st, focal);
+  EXPECT_MATRIX_NEAR(st.P(), before, 0.0);
+  // On: (drift / f)^2 on the two bearing entries of every feature, nothing else.
+  SlamOptions o;
+  o.pixel_drift_sigma = 0.2;
+  SlamFeatures slam(o, LinearizationOptions{}, TriangulationOptions{});
+  slam.AddDriftNoise(&st, focal);
+  Eigen::MatrixXd expected = before;
+  for (FeatureId id : {FeatureId(5), FeatureId(6)}) {
+    const StateVariable* v = st.Find(VarType::kSlamFeature, static_cast<int64_t>(id));
+    ASSERT_NE(v, nullptr);
+    expected(v->offset, v->offset) += std::pow(0.2 / 400.0, 2);
+    expected(v->offset + 1, v->offset + 1) += std::pow(0.2 / 500.0, 2);
+  }
+  EXPECT_MATRIX_NEAR(st.P(), expected, 1e-18);
+  SlamOptions bad;
+  bad.pixel_drift_sigma = -1;
+  const Status s = bad.Validate();
+  EXPECT_FALSE(s.ok());
+  EXPECT_NE(s.message().find("slam.pixel_drift_sigma"), std::string::npos) << s.message();
 }
 
 }  // namespace

@@ -82,6 +82,7 @@ template <typename V>
 void VisitFields(V& v, SlamOptions& o) {
   v("max_features", &o.max_features);
   v("pixel_sigma", &o.pixel_sigma);
+  v("pixel_drift_sigma", &o.pixel_drift_sigma);
   v("chi2_multiplier", &o.chi2_multiplier);
 }
 template <typename V>

@@ -15,7 +15,7 @@
 //   msckf:        { pixel_sigma, chi2_multiplier, min_track_length,
 //                   triangulation: { min_depth, max_depth, max_condition,
 //                   min_parallax_deg, max_iterations, max_rms_sigma } }
-//   slam:         { max_features, pixel_sigma, chi2_multiplier }
+//   slam:         { max_features, pixel_sigma, pixel_drift_sigma, chi2_multiplier }
 //   initializer:  InitializerOptions (initializer.h)
 //   zupt:         ZuptOptions (zupt.h)
 //

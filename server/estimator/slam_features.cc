@@ -1,6 +1,7 @@
 #include "server/estimator/slam_features.h"
 
 #include <Eigen/QR>
+#include <cmath>
 #include <sstream>
 
 #include "server/estimator/measurement.h"
@@ -16,7 +17,24 @@ Status SlamOptions::Validate(const std::string& prefix) const {
   if (max_features < 0) return err("max_features", ">= 0", max_features);
   if (!(pixel_sigma > 0)) return err("pixel_sigma", "> 0", pixel_sigma);
   if (!(chi2_multiplier > 0)) return err("chi2_multiplier", "> 0", chi2_multiplier);
+  if (!(pixel_drift_sigma >= 0)) return err("pixel_drift_sigma", ">= 0", pixel_drift_sigma);
   return Status::Ok();
+}
+
+void SlamFeatures::AddDriftNoise(State* state, const Vec2& focal) const {
+  if (!(options_.pixel_drift_sigma > 0)) return;
+  // The anchored bearing (alpha, beta) = (x/z, y/z) of the anchor camera is
+  // a normalized image coordinate: a drift of d px in the current image is
+  // about d / f in it (exact up to the rotation between the two views).
+  const double qa = std::pow(options_.pixel_drift_sigma / focal.x(), 2);
+  const double qb = std::pow(options_.pixel_drift_sigma / focal.y(), 2);
+  MatrixXd& P = state->mutable_P();
+  for (const auto& [id, f] : state->slam) {
+    const StateVariable* v = state->Find(VarType::kSlamFeature, static_cast<int64_t>(id));
+    if (!v) continue;
+    P(v->offset, v->offset) += qa;
+    P(v->offset + 1, v->offset + 1) += qb;
+  }
 }
 
 Vec3 SlamFeatures::WorldPoint(const State& state, const SlamFeature& f, bool fej) {

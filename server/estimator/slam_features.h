@@ -46,6 +46,13 @@ struct SlamOptions {
   double pixel_sigma = 1.0;
   /// chi^2 gate multiplier for SLAM updates and initialization. > 0.
   double chi2_multiplier = 1.0;
+  /// Random-walk drift of a tracked feature per image, px (1 sigma, each
+  /// axis; the frame-to-frame KLT error model of feature_update.h). A SLAM
+  /// feature lives for many images, so its track's drift is not a white
+  /// error: it is modelled as process noise on the feature's anchored
+  /// bearing, (alpha, beta) += N(0, (drift / f)^2) per image (AddDriftNoise).
+  /// >= 0; 0 = a fixed point with white pixel noise only.
+  double pixel_drift_sigma = 0.0;
   /// Prior-free inverse depth must stay in [1/max_depth, 1/min_depth] of the
   /// triangulation options; a feature whose depth leaves it is removed.
   Status Validate(const std::string& prefix = "slam") const;
@@ -85,6 +92,10 @@ class SlamFeatures {
   Status UpdateFixed(State* state,
                      const std::vector<std::pair<FeatureId, FixedPoseObservation>>& obs,
                      SlamStats* stats);
+
+  /// Process noise of the track drift (SlamOptions::pixel_drift_sigma) on
+  /// every SLAM feature for one image interval; `focal` = (fx, fy) px.
+  void AddDriftNoise(State* state, const Vec2& focal) const;
 
   /// Marginalizes the SLAM features whose last observation is older than t_ns.
   Status RemoveLost(State* state, int64_t t_ns, SlamStats* stats);
