@@ -229,9 +229,12 @@ TEST(MapRunTest, SlowRendererDropsJobsAndEveryImageGetsItsPose) {
   const Outcome m = RunAndEvaluate(with_map);
   const int images = static_cast<int>(kSegmentSeconds * 30) - 1;
   EXPECT_GE(m.summary.num_poses, images);
-  // 240 frames in ~8 s of data but > 400 ms per job: most are replaced.
-  EXPECT_GT(m.summary.map_dropped, m.summary.map_submitted / 2);
-  EXPECT_LT(m.summary.map_completed, m.summary.map_submitted / 4);
+  // Every job takes > 400 ms: at most one per 400 ms of the run completes,
+  // the others are replaced by newer frames (latest wins) and counted.
+  EXPECT_GT(m.summary.map_dropped, 0);
+  EXPECT_LE(m.summary.map_completed, m.summary.seconds_total / 0.4 + 1);
+  EXPECT_GE(m.summary.map_completed + m.summary.map_dropped, m.summary.map_submitted - 1)
+      << "every submitted job is completed, dropped, or (one) still running at the end";
   EXPECT_EQ(m.summary.map_failed, 0);
   // The flaky renderer's grey image has no features: skipped, never applied.
   EXPECT_EQ(m.summary.map_applied, 0);
