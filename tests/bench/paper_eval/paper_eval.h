@@ -1,0 +1,97 @@
+// paper_eval: our versions of the NeRF-VINS paper's tables and figures
+// (Katragadda et al. 2023, Tables I-IV, Figs. of recall and RPE) on the
+// simulated AR-table world, in one call. Issue 7 (tests/bench/paper_eval) and
+// the acceptance setup of issue 4.
+//
+// Protocol:
+//   * map: the simulated ar_table_01 (default scene, 424x240), keyframes from
+//     ground truth; maps built with renderer_mesh (the oracle: the scene
+//     itself) and renderer_keyframe (the classical baseline); renderer_nerf
+//     when --nerf-map is given (or built with --train-nerf, full mode);
+//   * localization: simulated ar_table_02, 03, 04 (default scene), --init gt,
+//     evaluated with align none (the map frame is the simulator's world);
+//     VIO-only rows are also evaluated with posyaw;
+//   * environment change: ar_table_02 simulated with the whiteboard and the
+//     table_moved scene, localized against the default-scene map;
+//   * all accuracy runs use the map updater's synchronous mode (the same work
+//     as the worker thread, inline), so the tables do not depend on the load
+//     of the machine; one asynchronous run (mesh + orb on the first
+//     localization sequence) measures the real-time behaviour.
+//
+// Output (--out DIR): sim/<dataset>/ (the simulated datasets), maps/,
+// presets/ (the derived estimator presets), runs/<method>/<dataset>.{txt,
+// timing.json,meta.json,log}, reloc/<dataset>.{json,txt}, figures/*.png,
+// table1..table4.md, results.json, README.md. Every step is skipped when its
+// outputs exist (resume) unless `force`; the tables, figures, results.json
+// and README.md are rebuilt from the step outputs at every call.
+#pragma once
+
+#include <cstdint>
+#include <ostream>
+#include <string>
+#include <vector>
+
+#include "server/util/status.h"
+
+namespace nerfvins::bench {
+
+enum class EvalMode { kFull, kQuick, kSmoke };
+const char* EvalModeName(EvalMode mode);
+
+struct PaperEvalOptions {
+  std::string out_dir;  ///< Required (created).
+  EvalMode mode = EvalMode::kFull;
+  /// The shared data folder; "" = sim::FindSharedDir() ($NERFVINS_SHARED_DIR, ../shared).
+  std::string shared_dir;
+  /// The repository root (config/estimator presets); "" = the one this binary was built from.
+  std::string source_dir;
+  /// A NeRF map of the ar_table_01 world (built from ground truth): turns on
+  /// the renderer_nerf rows.
+  std::string nerf_map_dir;
+  /// Full mode only: build that NeRF map with the nerf renderer's default
+  /// preset when none is given.
+  bool train_nerf = false;
+  /// Table I descriptors; empty = the mode's default (all six).
+  std::vector<std::string> descriptors;
+  std::vector<std::string> plugin_dirs;  ///< searched first
+  uint64_t seed = 1;                     ///< simulator seed
+  bool force = false;                    ///< redo steps whose outputs exist
+  /// Run no step: rebuild the tables, figures, results.json and README.md
+  /// from the step outputs already in out_dir.
+  bool report_only = false;
+
+  Status Validate() const;
+};
+
+/// What one mode runs.
+struct EvalPlan {
+  double start_s = 0;     ///< crop of every simulated sequence
+  double duration_s = 0;  ///< <= 0: whole sequence
+  std::string map_sequence = "ar_table_01";
+  double map_start_s = 0;  ///< crop start of the mapping sequence (duration_s as the others)
+  std::vector<std::string> sequences;         ///< localization sequences
+  std::vector<std::string> table1_sequences;  ///< Table I runs on these
+  /// map.every_n_frames of the Table I runs; 0 = the shipped preset's (as Table II).
+  int table1_every_n = 0;
+  std::vector<std::string> descriptors;
+  std::vector<double> rpe_segments_m;
+  int keyframe_target = 300;
+  int reloc_every = 10;
+};
+EvalPlan MakePlan(const PaperEvalOptions& options);
+
+struct PaperEvalSummary {
+  int steps_run = 0;
+  int steps_skipped = 0;
+  int steps_failed = 0;
+  std::vector<std::string> failures;  ///< "step: message"
+  double seconds = 0;
+};
+
+/// Runs every step (progress lines on `log`), then writes the tables, the
+/// figures, results.json and README.md. A failing step is recorded (and
+/// shown in the tables) and the others go on; the result is an error only
+/// for bad options, missing shared data or plugins, or an unwritable output.
+Result<PaperEvalSummary> RunPaperEval(const PaperEvalOptions& options, std::ostream& log);
+
+}  // namespace nerfvins::bench
