@@ -47,8 +47,17 @@ nerfvins_add_test(renderer_nerf_plugin_test
   SOURCES plugin_test.cc
   DEPS NerfVins::renderer_nerf_synthetic NerfVins::plugin_contract NerfVins::sdk ${CMAKE_DL_LIBS}
   TIMEOUT 600)
-if(NERFVINS_BUILD_TESTS)
+if(TARGET renderer_nerf_plugin_test)
   add_dependencies(renderer_nerf_plugin_test nerfvins_renderer_nerf)
+endif()
+# Against renderer_mesh at the same pose (keyframes rendered by the mesh plugin).
+nerfvins_add_test(renderer_nerf_mesh_test
+  SOURCES mesh_compare_test.cc
+  DEPS NerfVins::renderer_nerf_core NerfVins::plugin_host nerfvins_renderer_mesh_testscene opencv_imgcodecs
+       opencv_imgproc
+  TIMEOUT 600)
+if(TARGET renderer_nerf_mesh_test)
+  add_dependencies(renderer_nerf_mesh_test nerfvins_renderer_mesh)
 endif()
 nerfvins_add_test(renderer_nerf_llff_test
   SOURCES llff_test.cc

@@ -20,7 +20,7 @@ struct TaskOut {
 }  // namespace
 
 Result<BakedField> BakedField::Bake(const NerfField& field, int subdivision, double min_alpha, double step_scale,
-                                    ThreadPool* pool) {
+                                    ThreadPool* pool, double max_mb) {
   if (subdivision < 1 || subdivision > 8)
     return InvalidArgumentError("render.bake_subdivision must be in [1, 8], got " + std::to_string(subdivision));
   if (!(min_alpha >= 0.0 && min_alpha < 1.0))
@@ -32,17 +32,27 @@ Result<BakedField> BakedField::Bake(const NerfField& field, int subdivision, dou
   b.occupancy_ = field.occupancy;
   b.march_ = field.march_params();
   b.march_.step_factor = static_cast<float>(step_scale);
-  b.S_ = subdivision;
-  b.V_ = subdivision + 1;
-  b.V3_ = b.V_ * b.V_ * b.V_;
   const int R = field.occupancy.resolution();
-  const int S = b.S_, V = b.V_, V3 = b.V3_;
   const NerfModel& model = field.model;
   const int E = model.encoding_dim(), D = model.density_out_dim(), C = model.color_in_dim();
   const float logit_max = static_cast<float>(model.options().density_logit_max);
   // A brick is dropped when even its densest vertex is nearly transparent over one render step.
   const float dt = b.march_.StepAt(0.0f);
-  const float sigma_min = min_alpha > 0.0 ? static_cast<float>(-std::log(1.0 - min_alpha) / dt) : 0.0f;
+  float sigma_min = min_alpha > 0.0 ? static_cast<float>(-std::log(1.0 - min_alpha) / dt) : 0.0f;
+  {
+    // Capped by the mean density estimate of the occupied cells (as the
+    // occupancy grid's own threshold): a barely trained field, all fog, keeps
+    // its densest cells instead of baking to nothing. A trained field's mean
+    // is far above the cut (surfaces are dense), so the cap does not apply.
+    double sum = 0;
+    int count = 0;
+    for (int i = 0; i < field.occupancy.num_cells(); ++i)
+      if (field.occupancy.Occupied(i)) {
+        sum += field.occupancy.density()[i];
+        ++count;
+      }
+    if (count > 0) sigma_min = std::min(sigma_min, static_cast<float>(sum / count));
+  }
 
   // View direction (map frame) for the colour of a vertex whose density has no gradient.
   const bool ndc = field.space.is_ndc();
@@ -53,7 +63,6 @@ Result<BakedField> BakedField::Bake(const NerfField& field, int subdivision, dou
   for (int i = 0; i < field.occupancy.num_cells(); ++i)
     if (field.occupancy.Occupied(i)) occupied.push_back(i);
   b.stats_.cells_in = static_cast<int>(occupied.size());
-  b.stats_.subdivision = S;
 
   // Pre-pass: the density at the 8 octant centres of every occupied cell. A
   // cell goes on to the full bake if one of them, or the grid's own estimate,
@@ -98,6 +107,22 @@ Result<BakedField> BakedField::Bake(const NerfField& field, int subdivision, dou
       if (keep[k]) cells.push_back(occupied[k]);
   }
   b.stats_.cells_baked = static_cast<int>(cells.size());
+  // The largest subdivision whose bricks fit into max_mb.
+  int S = subdivision;
+  auto brick_mb = [&](int s) {
+    return static_cast<double>(cells.size()) * (s + 1) * (s + 1) * (s + 1) * sizeof(BakedVertex) / 1048576.0;
+  };
+  while (S > 1 && brick_mb(S) > max_mb) --S;
+  if (brick_mb(S) > max_mb)
+    return ResourceExhaustedError("bake: " + std::to_string(cells.size()) + " occupied cells need " +
+                                  std::to_string(brick_mb(S)) + " MiB even at render.bake_subdivision 1, over " +
+                                  "render.bake_max_mb " + std::to_string(max_mb) +
+                                  " (raise it, raise render.occupancy_threshold or use render.mode exact)");
+  b.S_ = S;
+  b.V_ = S + 1;
+  b.V3_ = b.V_ * b.V_ * b.V_;
+  const int V = b.V_, V3 = b.V3_;
+  b.stats_.subdivision = S;
 
   const int per_task = std::max(1, 4096 / V3);
   const int tasks = (static_cast<int>(cells.size()) + per_task - 1) / per_task;
@@ -198,22 +223,38 @@ Result<BakedField> BakedField::Bake(const NerfField& field, int subdivision, dou
     }
   });
 
-  // Assemble in task order (deterministic whatever the thread count).
-  size_t total = 0;
-  for (const TaskOut& o : outs) total += o.cells.size();
+  // Assemble the bricks in Morton (Z-order) order of their cells, so bricks
+  // that are close in space are close in memory (a ray's next brick is then
+  // often in cache). Deterministic whatever the thread count.
+  struct Ref {
+    uint64_t key;
+    int task, q;
+  };
+  std::vector<Ref> refs;
+  for (int task = 0; task < tasks; ++task)
+    for (size_t q = 0; q < outs[task].cells.size(); ++q) {
+      int x, y, z;
+      field.occupancy.CellCoords(outs[task].cells[q], &x, &y, &z);
+      uint64_t key = 0;
+      for (int bit = 0; bit < 21; ++bit) {
+        key |= (uint64_t((x >> bit) & 1) << (3 * bit)) | (uint64_t((y >> bit) & 1) << (3 * bit + 1)) |
+               (uint64_t((z >> bit) & 1) << (3 * bit + 2));
+      }
+      refs.push_back({key, task, static_cast<int>(q)});
+    }
+  std::sort(refs.begin(), refs.end(), [](const Ref& a, const Ref& c) { return a.key < c.key; });
   b.brick_of_cell_.assign(static_cast<size_t>(R) * R * R, -1);
-  b.vertices_.reserve(total * V3);
+  b.vertices_.resize(refs.size() * V3);
   std::vector<uint64_t> bits((static_cast<size_t>(R) * R * R + 63) / 64, 0);
   int32_t next = 0;
-  for (TaskOut& o : outs) {
-    for (size_t q = 0; q < o.cells.size(); ++q) {
-      const int cell = o.cells[q];
-      b.brick_of_cell_[cell] = next++;
-      bits[cell >> 6] |= uint64_t{1} << (cell & 63);
-    }
-    b.vertices_.insert(b.vertices_.end(), o.vertices.begin(), o.vertices.end());
-    o = TaskOut();
+  for (const Ref& r : refs) {
+    const int cell = outs[r.task].cells[r.q];
+    std::copy_n(outs[r.task].vertices.begin() + static_cast<size_t>(r.q) * V3, V3,
+                b.vertices_.begin() + static_cast<size_t>(next) * V3);
+    b.brick_of_cell_[cell] = next++;
+    bits[cell >> 6] |= uint64_t{1} << (cell & 63);
   }
+  outs.clear();
   b.occupancy_.SetBits(bits);
   b.stats_.bricks = next;
   b.stats_.bytes = b.vertices_.size() * sizeof(BakedVertex) + b.brick_of_cell_.size() * sizeof(int32_t);

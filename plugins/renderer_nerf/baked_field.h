@@ -55,9 +55,11 @@ class BakedField {
 
   /// Bakes `field` (its occupancy grid as it is now) with S = subdivision in
   /// [1, 8]; bricks below min_alpha over one step of step_scale x the trained
-  /// step are dropped.
+  /// step are dropped. If the bricks of the cells that pass the pre-pass
+  /// would take more than max_mb MiB, the largest subdivision that fits is
+  /// used instead (RESOURCE_EXHAUSTED if not even 1 fits).
   static Result<BakedField> Bake(const NerfField& field, int subdivision, double min_alpha, double step_scale,
-                                 ThreadPool* pool);
+                                 ThreadPool* pool, double max_mb = 512);
 
   const SceneSpace& space() const { return space_; }
   const OccupancyGrid& occupancy() const { return occupancy_; }

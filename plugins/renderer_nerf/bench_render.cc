@@ -7,7 +7,9 @@
 // $NERFVINS_BENCH_NERF_MAP (a map folder with model.nvnerf and
 // transforms.json), else a synthetic room (synthetic_scene.h) trained in the
 // set-up with the demo preset (a few minutes, once per process). Counters:
-// cpu ms per stage (march, encode, density, colour, composite) and samples per ray.
+// cpu ms per stage (march, encode, density, colour, composite; baked: all of
+// the baked render) and samples per ray. Arg "baked": 0 = render.mode exact,
+// 1 = baked (the bake is made once, outside the timing).
 #include <benchmark/benchmark.h>
 
 #include <cstdio>
@@ -16,6 +18,7 @@
 #include <memory>
 #include <random>
 
+#include "plugins/renderer_nerf/baked_field.h"
 #include "plugins/renderer_nerf/build_map.h"
 #include "plugins/renderer_nerf/field_renderer.h"
 #include "plugins/renderer_nerf/keyframes.h"
@@ -151,9 +154,23 @@ void BM_Render(benchmark::State& state) {
     return;
   }
   const int w = static_cast<int>(state.range(0)), h = static_cast<int>(state.range(1));
+  const bool baked_mode = state.range(2) != 0;
   auto options = PresetOptions("default");
   ThreadPool pool(0);
   FieldRenderer renderer(&pool);
+  // The bake is made once per process (as load_map does once per map).
+  static std::unique_ptr<BakedField> baked;
+  if (baked_mode && !baked) {
+    auto b = BakedField::Bake(map->field, options->render.bake_subdivision, options->render.bake_min_alpha,
+                              options->render.step_scale, &pool, options->render.bake_max_mb);
+    if (!b.ok()) {
+      state.SkipWithError(b.status().ToString().c_str());
+      return;
+    }
+    baked = std::make_unique<BakedField>(std::move(*b));
+    std::fprintf(stderr, "baked %d bricks x %d^3 (%.1f MB) in %.2f s\n", baked->stats().bricks,
+                 baked->stats().subdivision, baked->stats().bytes / 1048576.0, baked->stats().seconds);
+  }
   RenderedImage img;
   RenderTiming sum;
   int64_t frames = 0;
@@ -163,7 +180,9 @@ void BM_Render(benchmark::State& state) {
     const Keyframe& f = frames_list[(k++ * 7) % frames_list.size()];
     const Camera cam = f.camera.Resized(w, h);
     RenderTiming t;
-    if (!renderer.Render(map->field, f.T_map_cam, cam, options->render, &img, &t).ok()) {
+    const Status st = baked_mode ? renderer.RenderBaked(*baked, f.T_map_cam, cam, options->render, &img, &t)
+                                 : renderer.Render(map->field, f.T_map_cam, cam, options->render, &img, &t);
+    if (!st.ok()) {
       state.SkipWithError("render failed");
       return;
     }
@@ -172,6 +191,7 @@ void BM_Render(benchmark::State& state) {
     sum.density_mlp_ms += t.density_mlp_ms;
     sum.color_mlp_ms += t.color_mlp_ms;
     sum.composite_ms += t.composite_ms;
+    sum.lookup_ms += t.lookup_ms;
     sum.rays_hit += t.rays_hit;
     sum.density_samples += t.density_samples;
     sum.color_samples += t.color_samples;
@@ -183,14 +203,18 @@ void BM_Render(benchmark::State& state) {
   state.counters["cpu_density_ms"] = sum.density_mlp_ms / n;
   state.counters["cpu_color_ms"] = sum.color_mlp_ms / n;
   state.counters["cpu_composite_ms"] = sum.composite_ms / n;
+  state.counters["cpu_baked_ms"] = sum.lookup_ms / n;
   state.counters["density_spr"] = double(sum.density_samples) / std::max<int64_t>(1, sum.rays_hit);
   state.counters["color_spr"] = double(sum.color_samples) / std::max<int64_t>(1, sum.rays_hit);
   state.counters["threads"] = pool.num_threads();
   state.SetLabel(SimdImplementation());
 }
 BENCHMARK(BM_Render)
-    ->Args({212, 120})
-    ->Args({424, 240})
+    ->ArgNames({"w", "h", "baked"})
+    ->Args({212, 120, 0})
+    ->Args({424, 240, 0})
+    ->Args({212, 120, 1})
+    ->Args({424, 240, 1})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()
     ->Repetitions(5)

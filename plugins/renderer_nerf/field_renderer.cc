@@ -385,8 +385,11 @@ Status FieldRenderer::RenderBaked(const BakedField& baked, const SE3d& T_map_cam
   while (static_cast<int>(workers_.size()) < num_threads) workers_.push_back(std::make_unique<Worker>());
   for (auto& w : workers_) w->timing = RenderTiming();
 
-  const int tile = options.tile_rays;
-  const int num_tiles = (num_pixels + tile - 1) / tile;
+  // Square tiles of about tile_rays pixels: neighbouring rays cross the same
+  // bricks, so a square tile reuses more of them from the cache than a strip.
+  const int side = std::max(4, static_cast<int>(std::lround(std::sqrt(static_cast<double>(options.tile_rays)))));
+  const int tiles_x = (W + side - 1) / side, tiles_y = (H + side - 1) / side;
+  const int num_tiles = tiles_x * tiles_y;
   const Mat3 R = T_map_cam.R();
   const Vec3 origin = T_map_cam.p();
   const Vec3 forward = R.col(2);
@@ -409,10 +412,11 @@ Status FieldRenderer::RenderBaked(const BakedField& baked, const SE3d& T_map_cam
   pool_->ParallelFor(num_tiles, [&](int tile_index, int worker_index) {
     RenderTiming& tm = workers_[worker_index]->timing;
     const double t0 = ThreadCpuMs();
-    const int p0 = tile_index * tile;
-    const int p1 = std::min(num_pixels, p0 + tile);
+    const int x0 = (tile_index % tiles_x) * side, y0 = (tile_index / tiles_x) * side;
+    const int x1 = std::min(W, x0 + side), y1 = std::min(H, y0 + side);
     int64_t samples = 0, hit = 0;
-    for (int p = p0; p < p1; ++p) {
+    for (int p_idx = 0; p_idx < (x1 - x0) * (y1 - y0); ++p_idx) {
+      const int p = (y0 + p_idx / (x1 - x0)) * W + x0 + p_idx % (x1 - x0);
       float T = 1.0f, rgb[3] = {0, 0, 0}, depth_sum = 0.0f, median = 0.0f;
       bool median_set = false, terminated = false, any = false;
       const float* bdir = bearings_.xyz.data() + 3 * static_cast<size_t>(p);
@@ -485,7 +489,7 @@ Status FieldRenderer::RenderBaked(const BakedField& baked, const SE3d& T_map_cam
         depth = median_mode ? (median_set ? median : 0.0f) : depth_sum / opacity;
       out->depth[p] = depth;
     }
-    tm.rays += p1 - p0;
+    tm.rays += (x1 - x0) * (y1 - y0);
     tm.rays_hit += hit;
     tm.density_samples += samples;
     tm.color_samples += samples;

@@ -120,6 +120,7 @@ Status ReadRender(YamlReader& r, RenderOptions* o) {
   NV_RETURN_IF_ERROR(r.Get("mode", &o->mode));
   NV_RETURN_IF_ERROR(r.Get("bake_subdivision", &o->bake_subdivision));
   NV_RETURN_IF_ERROR(r.Get("bake_min_alpha", &o->bake_min_alpha));
+  NV_RETURN_IF_ERROR(r.Get("bake_max_mb", &o->bake_max_mb));
   return r.Finish();
 }
 
@@ -243,25 +244,29 @@ Status NerfOptions::Validate() const {
     return InvalidArgumentError("render.mode must be 'exact' or 'baked', got '" + r.mode + "'");
   NV_RETURN_IF_ERROR(CheckRange("render.bake_subdivision", r.bake_subdivision, 1, 8));
   NV_RETURN_IF_ERROR(CheckRange("render.bake_min_alpha", r.bake_min_alpha, 0, 1, false, true));
+  NV_RETURN_IF_ERROR(CheckRange("render.bake_max_mb", r.bake_max_mb, 1, 65536));
   return Status::Ok();
 }
 
 Result<NerfOptions> PresetOptions(const std::string& preset) {
   // The struct defaults are the "default" preset: <= 15 minutes on 2 cores
-  // (13 minutes of training, then evaluation and saving).
+  // (12 minutes of training, then the held-out evaluation and saving).
+  // Measured on the simulated ar_table_01 (README, Measured): at equal
+  // iterations 2^18-row tables gave +1.6 dB held-out PSNR over 2^15 (hash
+  // collisions blur this texture-rich scene), and 2^15-sample batches give
+  // twice the optimizer steps of 2^16 in the same time.
   NerfOptions o;
   o.preset = preset;
   if (preset == "demo") {
-    // A few minutes on 2 cores: smaller tables, a 200 s cap.
-    o.model.grid.log2_table_size = 15;
+    // <= 4 minutes on 2 cores: a 190 s cap and 10 held-out frames evaluated.
     o.model.grid.max_resolution = 512;
     o.train.iterations = 2000;
-    o.train.batch_samples = 1 << 15;
-    o.train.max_seconds = 200;
+    o.train.max_seconds = 190;
+    o.train.eval_max_frames = 10;
   } else if (preset == "default") {
   } else if (preset == "quality") {
     // Larger tables, a deeper colour network and no time cap.
-    o.model.grid.log2_table_size = 18;
+    o.model.grid.log2_table_size = 19;
     o.model.grid.max_resolution = 2048;
     o.model.color_hidden_layers = 2;
     o.march.steps_per_diagonal = 1024;

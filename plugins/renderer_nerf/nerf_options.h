@@ -28,7 +28,7 @@ namespace nerfvins::nerf {
 struct HashGridOptions {
   int levels = 16;             ///< L, number of resolution levels, [1, 32]
   int features_per_level = 2;  ///< F, features per entry, one of 1, 2, 4, 8
-  int log2_table_size = 16;    ///< T = 2^log2_table_size entries per level, [10, 24]
+  int log2_table_size = 18;    ///< T = 2^log2_table_size entries per level, [10, 24]
   int base_resolution = 16;    ///< N_min, coarsest grid resolution, [2, 4096]
   int max_resolution = 1024;   ///< N_max, finest grid resolution, [N_min, 65536]
 };
@@ -80,8 +80,8 @@ struct MarchOptions {
 
 struct TrainOptions {
   int iterations = 6000;          ///< optimizer steps, > 0
-  double max_seconds = 780.0;     ///< wall-time cap in seconds (0 = none), >= 0
-  int batch_samples = 1 << 16;    ///< target samples per batch (rays adapt to it), >= 256
+  double max_seconds = 720.0;     ///< wall-time cap in seconds (0 = none), >= 0
+  int batch_samples = 1 << 15;    ///< target samples per batch (rays adapt to it), >= 256
   int min_batch_rays = 256;       ///< [1, max_batch_rays]
   int max_batch_rays = 8192;      ///< >= min_batch_rays
   int chunk_rays = 32;            ///< rays per parallel task (small: activations stay in L2), [1, 4096]
@@ -133,10 +133,14 @@ struct RenderOptions {
   /// view-independent colour on a fine sparse grid, made once at load_map) |
   /// "exact": evaluate the networks for every sample.
   std::string mode = "baked";
-  int bake_subdivision = 4;         ///< baked: fine voxels per occupancy cell along an axis, [1, 8]
+  int bake_subdivision = 3;         ///< baked: fine voxels per occupancy cell along an axis, [1, 8]
   /// baked: cells whose densest point is more transparent than this over one
-  /// render step are left out (fog), [0, 1).
-  double bake_min_alpha = 0.01;
+  /// render step are left out (fog; the cut is capped by the mean density of
+  /// the occupied cells, so an all-fog field keeps its densest cells), [0, 1).
+  double bake_min_alpha = 0.05;
+  /// baked: memory cap of the bricks in MiB; a bake that would exceed it at
+  /// bake_subdivision uses the largest subdivision that fits, [1, 65536].
+  double bake_max_mb = 384;
 };
 
 struct NerfOptions {

@@ -117,7 +117,7 @@ Status RunRender(const RenderToolOptions& o) {
   if (baked_mode) {
     NV_ASSIGN_OR_RETURN(BakedField b, BakedField::Bake(field, options.render.bake_subdivision,
                                                        options.render.bake_min_alpha, options.render.step_scale,
-                                                       &pool));
+                                                       &pool, options.render.bake_max_mb));
     baked = std::move(b);
     const BakeStats& bs = baked->stats();
     std::printf("baked %d of %d occupied cells (%d after the pre-pass) x %d^3 voxels: %.1f MB in %.2f s\n",
@@ -129,9 +129,12 @@ Status RunRender(const RenderToolOptions& o) {
   int count = 0;
   double psnr = 0, ssim = 0, psnr_exact = 0, ssim_exact = 0, psnr_vs_exact = 0;
   const int every = std::max(1, options.train.holdout_every);
+  int render_w = 0, render_h = 0;
   for (size_t i = 0; i < kf.frames.size() && count < o.max_frames; i += every) {
     const Keyframe& f = kf.frames[i];
     const Camera cam = o.scale == 1.0 ? f.camera : f.camera.Scaled(o.scale);
+    render_w = cam.width();
+    render_h = cam.height();
     RenderedImage img;
     for (int r = 0; r < o.repeat; ++r) {
       RenderTiming t;
@@ -192,7 +195,7 @@ Status RunRender(const RenderToolOptions& o) {
   std::sort(walls.begin(), walls.end());
   const double n = static_cast<double>(walls.size());
   std::printf("%d frames x %d renders at %dx%d: median %.2f ms, min %.2f ms (wall)\n", count,
-              std::max(1, o.repeat - 1), kf.frames[0].camera.width(), kf.frames[0].camera.height(),
+              std::max(1, o.repeat - 1), render_w, render_h,
               walls[walls.size() / 2], walls.front());
   std::printf("per render (cpu ms): march %.2f encode %.2f density %.2f colour %.2f composite %.2f baked %.2f | "
               "samples/hit ray %.2f density %.2f colour | rays hit %.1f%%\n",

@@ -3,7 +3,8 @@
 //
 //   create(yaml)      options (nerf_options.h; render.*, threads; the rest is
 //                     accepted for build_map and validated)
-//   load_map(dir)     <dir>/map.yaml's model_file (default model.nvnerf)
+//   load_map(dir)     <dir>/map.yaml's model_file (default model.nvnerf); with
+//                     render.mode = baked (the default) the field is baked here
 //   render(...)       RGB8 + float z-depth (0 = unknown) at the asked pose
 //   build_map(req)    trains <map_dir>/model.nvnerf from transforms.json; the
 //                     metrics YAML (psnr_heldout, ssim_heldout, ...) is returned
@@ -18,6 +19,7 @@
 
 #include "nerfvins/plugin_abi.h"
 #include "nerfvins/plugin_helpers.hpp"
+#include "plugins/renderer_nerf/baked_field.h"
 #include "plugins/renderer_nerf/build_map.h"
 #include "plugins/renderer_nerf/field_renderer.h"
 #include "plugins/renderer_nerf/model_file.h"
@@ -83,6 +85,29 @@ struct NerfRenderer : sdk::InstanceBase {
   }
   std::vector<uint64_t> trained_bits;
 
+  // render.mode = baked: the baked copy of the field, remade when an option it
+  // depends on changes.
+  std::optional<nf::BakedField> baked;
+  std::string baked_key;
+  void UpdateBake() {
+    if (!field || options.render.mode != "baked") {
+      baked.reset();
+      baked_key.clear();
+      return;
+    }
+    const nf::RenderOptions& r = options.render;
+    const std::string key = std::to_string(r.bake_subdivision) + "/" + std::to_string(r.bake_min_alpha) + "/" +
+                            std::to_string(r.step_scale) + "/" + std::to_string(r.occupancy_threshold) + "/" +
+                            std::to_string(r.bake_max_mb);
+    if (baked && key == baked_key) return;
+    baked.reset();
+    auto b = nf::BakedField::Bake(*field, r.bake_subdivision, r.bake_min_alpha, r.step_scale, pool.get(),
+                                  r.bake_max_mb);
+    ThrowIfError(b.status());
+    baked = std::move(*b);
+    baked_key = key;
+  }
+
   void Apply(const nf::NerfOptions& o) {
     const bool new_pool = !pool || o.threads != options.threads;
     options = o;
@@ -92,6 +117,8 @@ struct NerfRenderer : sdk::InstanceBase {
       pool = std::make_unique<nf::ThreadPool>(options.threads);
       renderer = std::make_unique<nf::FieldRenderer>(pool.get());
     }
+    baked_key.clear();  // the occupancy bits may have changed: re-bake
+    UpdateBake();
   }
 };
 
@@ -139,6 +166,9 @@ nv_status LoadMap(void* handle, const char* map_dir) {
     self.field = std::move(*field);
     self.trained_bits = self.field->occupancy.bits();
     self.ApplyOccupancy();
+    self.baked.reset();
+    self.baked_key.clear();
+    self.UpdateBake();
   });
 }
 
@@ -155,7 +185,10 @@ nv_status Render(void* handle, const nv_pose* T_map_render, const nv_camera* cam
     if (!c.ok()) sdk::Fail(NV_ERR_INVALID_ARGUMENT, "camera: " + c.status().message());
     const nerfvins::SE3d T(nerfvins::Quat(pose.qw, pose.qx, pose.qy, pose.qz),
                            nerfvins::Vec3(pose.tx, pose.ty, pose.tz));
-    ThrowIfError(self.renderer->Render(*self.field, T, *c, self.options.render, &self.image));
+    if (self.baked)
+      ThrowIfError(self.renderer->RenderBaked(*self.baked, T, *c, self.options.render, &self.image));
+    else
+      ThrowIfError(self.renderer->Render(*self.field, T, *c, self.options.render, &self.image));
     const size_t n = self.image.rgb.size();
     self.rgb8.resize(n);
     for (size_t i = 0; i < n; ++i) self.rgb8[i] = static_cast<uint8_t>(std::lround(self.image.rgb[i] * 255.0f));

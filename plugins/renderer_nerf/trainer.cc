@@ -573,8 +573,7 @@ Status Trainer::Step() {
     const double t0 = ThreadCpuMs();
     const HashGridLevel& lv = grid.level(l);
     float* p = grid.params().data();
-    for (uint32_t row : grid_grad_.touched[l]) {
-      const size_t r = lv.offset + row;
+    auto update_row = [&](size_t r) {
       for (int f = 0; f < F; ++f) {
         const size_t i = r * F + f;
         const float g = grid_grad_.grad[i];
@@ -584,6 +583,16 @@ Status Trainer::Step() {
         grid_grad_.grad[i] = 0.0f;
       }
       grid_grad_.touched_flag[r] = 0;
+    };
+    // The rows are independent, so their order does not change the result.
+    // When many rows of the level were touched, walking the flags in address
+    // order (sequential, prefetch-friendly) beats the random order of the list.
+    if (grid_grad_.touched[l].size() * 16 > lv.size) {
+      uint8_t* flag = grid_grad_.touched_flag.data() + lv.offset;
+      for (uint32_t row = 0; row < lv.size; ++row)
+        if (flag[row]) update_row(lv.offset + row);
+    } else {
+      for (uint32_t row : grid_grad_.touched[l]) update_row(lv.offset + row);
     }
     grid_grad_.touched[l].clear();
     workers_[worker]->timing.adam += ThreadCpuMs() - t0;
@@ -705,8 +714,12 @@ void Trainer::RefreshOccupancy() {
       dens[cells[k]] = mx;
     }
   });
+  // Capped by the mean density over the visible cells (as the first update):
+  // a field trained too briefly to rise above the threshold anywhere keeps its
+  // densest cells instead of becoming empty. A trained field's mean is far
+  // above the threshold (surfaces are dense), so the cap does not apply there.
   const double sigma_thr = -std::log(1.0 - o.threshold) / field_.march_params().dt_min;
-  g.Rebuild(static_cast<float>(sigma_thr));
+  g.Rebuild(static_cast<float>(std::min(sigma_thr, g.MeanDensity())));
 }
 
 Status Trainer::Run(const ProgressFn& progress) {

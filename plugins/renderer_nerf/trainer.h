@@ -105,7 +105,8 @@ class Trainer {
   Status Run(const ProgressFn& progress);
   /// One iteration (exposed for tests).
   Status Step();
-  /// Re-evaluates every visible cell at occupancy.final_samples_per_cell points.
+  /// Re-evaluates every visible cell at occupancy.final_samples_per_cell points
+  /// (threshold capped by the mean density over the visible cells).
   void RefreshOccupancy();
 
   const TrainStats& stats() const { return stats_; }
