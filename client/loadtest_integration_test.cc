@@ -5,9 +5,14 @@
 // run can meet (a p99 of 1 us).
 #include <gtest/gtest.h>
 
+#include <CLI/CLI.hpp>
+#include <algorithm>
+#include <fstream>
 #include <nlohmann/json.hpp>
+#include <sstream>
 
 #include "client/loadtest.h"
+#include "client/loadtest_command.h"
 #include "client/loadtest_testdata.h"
 #include "server/service/server.h"
 #include "server/service/session_factory.h"
@@ -170,6 +175,41 @@ TEST_F(LoadtestIntegrationTest, SessionIStreamsDatasetIModK) {
   Result<RunReport> null_entry = RunLoadTest(o, DatasetList{*dataset_, nullptr}, c);
   ASSERT_FALSE(null_entry.ok());
   EXPECT_NE(null_entry.status().message().find("dataset 1"), std::string::npos) << null_entry.status().ToString();
+}
+
+// The subcommand as nerfvins-client registers it: a --sessions list runs one
+// test per N, --dataset takes several folders, --json holds every run.
+TEST_F(LoadtestIntegrationTest, CommandRunsASessionListOverSeveralDatasets) {
+  const std::string json = testkit::MakeTempDir("loadtest_cli") + "/out.json";
+  CLI::App app{"test"};
+  int exit_code = -1;
+  AddLoadtestCommand(app, &exit_code);
+  std::vector<std::string> args = {"loadtest", "--server", server_.address, "--dataset", *dir_, *dir15_,
+                                   "--sessions", "1,2", "--duration", "0.5", "--cooldown", "0",
+                                   "--json", json, "--quiet"};
+  std::reverse(args.begin(), args.end());  // CLI11 parses a reversed vector
+  ASSERT_NO_THROW(app.parse(args));
+  EXPECT_EQ(exit_code, 0);
+  std::ifstream in(json);
+  ASSERT_TRUE(in) << json;
+  std::stringstream ss;
+  ss << in.rdbuf();
+  const nlohmann::json j = nlohmann::json::parse(ss.str());
+  ASSERT_EQ(j["runs"].size(), 2u) << j.dump(2);
+  EXPECT_EQ(j["runs"][0]["sessions"], 1);
+  EXPECT_EQ(j["runs"][1]["sessions"], 2);
+  EXPECT_EQ(j["runs"][1]["sessions_opened"], 2);
+  EXPECT_EQ(j["config"]["datasets"].size(), 2u);
+
+  // Bad values are refused before anything runs (exit 2).
+  CLI::App bad{"test"};
+  int bad_code = -1;
+  AddLoadtestCommand(bad, &bad_code);
+  std::vector<std::string> bad_args = {"loadtest", "--server", server_.address, "--dataset", *dir_,
+                                       "--sessions", "2,0", "--quiet"};
+  std::reverse(bad_args.begin(), bad_args.end());
+  ASSERT_NO_THROW(bad.parse(bad_args));
+  EXPECT_EQ(bad_code, 2);
 }
 
 TEST_F(LoadtestIntegrationTest, AShortDatasetIsReplayedWithNewSessions) {

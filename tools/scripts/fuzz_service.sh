@@ -32,13 +32,16 @@ JOBS="${JOBS:-2}"
 # the target itself links with -fsanitize=fuzzer (server/service/CMakeLists.txt).
 # The same build type and flags as the asan job of ci_sanitizers.sh (keep
 # them equal), so either script can configure a folder the other one reuses.
+# (The shared sanitizer runtime, because the plugins are linked with
+# -Wl,--no-undefined; see ci_sanitizers.sh.)
 SAN_COMPILE="-O1 -gline-tables-only -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined -fsanitize=fuzzer-no-link"
-SAN_LINK="-fsanitize=address,undefined"
 
 if ! command -v clang++ >/dev/null; then
   echo "fuzz_service.sh: clang++ not found (apt-get install clang libclang-rt-14-dev)" >&2
   exit 2
 fi
+SANLIB_DIR="$(dirname "$(clang++ -print-file-name=libclang_rt.asan-x86_64.so)")"
+SAN_LINK="-fsanitize=address,undefined -shared-libsan -Wl,-rpath,$SANLIB_DIR"
 
 if [[ $CONFIGURE -eq 1 ]]; then
   echo "== configuring $BUILD_DIR with clang (CMAKE_BUILD_TYPE=CiAsan)"
@@ -59,11 +62,28 @@ CORPUS="$BUILD_DIR/fuzz-corpus"
 ARTIFACTS="$BUILD_DIR/fuzz-artifacts"
 mkdir -p "$CORPUS" "$ARTIFACTS"
 FUZZER="$BUILD_DIR/bin/fuzz_service_session"
+# -fsanitize=fuzzer puts libstdc++ before the shared ASan runtime in the
+# executable's library list; preloading the runtime puts it first, as ASan
+# requires (only the fuzzer process sees this; it starts no children).
+if ldd "$FUZZER" | grep 'libclang_rt.asan' >/dev/null; then
+  export LD_PRELOAD="$SANLIB_DIR/libclang_rt.asan-x86_64.so${LD_PRELOAD:+:$LD_PRELOAD}"
+fi
 if [ -z "$(ls -A "$CORPUS")" ]; then
   echo "== writing the seed corpus"
   NV_FUZZ_WRITE_SEEDS="$CORPUS" "$FUZZER" -runs=0 "$CORPUS" >/dev/null 2>&1 || true
   [ -n "$(ls -A "$CORPUS")" ] || echo "fuzz_service.sh: warning: no seeds were written; fuzzing from scratch" >&2
 fi
-echo "== fuzzing for ${SECONDS_TO_RUN} s ($(ls "$CORPUS" | wc -l) corpus files)"
-exec "$FUZZER" -max_total_time="$SECONDS_TO_RUN" -timeout=20 -rss_limit_mb=4096 \
-  -artifact_prefix="$ARTIFACTS/" -print_final_stats=1 "$@" "$CORPUS"
+LOG="$BUILD_DIR/fuzz.log"
+echo "== fuzzing for ${SECONDS_TO_RUN} s ($(ls "$CORPUS" | wc -l) corpus files); full log in $LOG"
+# The decoders' own complaints about the fuzzer's inputs (libprotobuf's UTF-8
+# check, libpng) are expected and stay in the log only.
+set +e
+"$FUZZER" -max_total_time="$SECONDS_TO_RUN" -timeout=20 -rss_limit_mb=4096 \
+  -artifact_prefix="$ARTIFACTS/" -print_final_stats=1 "$@" "$CORPUS" 2>&1 | tee "$LOG" |
+  grep --line-buffered -vE '^\[libprotobuf (ERROR|WARNING)|^libpng (error|warning)|^Corrupt JPEG|^Premature end of JPEG'
+rc=${PIPESTATUS[0]}
+set -e
+if [[ $rc -ne 0 ]]; then
+  echo "fuzz_service.sh: the fuzzer failed (exit $rc); inputs in $ARTIFACTS/, log in $LOG" >&2
+fi
+exit "$rc"

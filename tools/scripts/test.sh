@@ -22,3 +22,4 @@ JOBS="${NERFVINS_JOBS:-$(nproc)}"
 LABEL_ARGS=()
 [[ $FULL -eq 0 ]] && LABEL_ARGS=(-LE slow)
 ctest --output-on-failure -j "$JOBS" "${LABEL_ARGS[@]}" "${CTEST_ARGS[@]}"
+if [[ "${CI:-}" == "true" ]]; then "$ROOT/tools/scripts/ci_sanitizers.sh" --summary "$BUILD_DIR/ci-sanitizers-summary.txt"; fi  # CI HOOK (issue 6, h12): ASan+UBSan, TSan and fuzz jobs of the service
