@@ -496,15 +496,20 @@ Result<std::vector<MapJobReport>> MapUpdater::OnFrame(Estimator* est, int64_t t_
                                                       const cv::Mat& image) {
   if (!est) return InvalidArgumentError("map updater: no estimator");
   std::vector<MapJobReport> reports;
-  // Apply what the worker finished since the last image.
-  std::deque<std::unique_ptr<Result_>> done;
-  {
-    std::lock_guard<std::mutex> lock(mu_);
-    done.swap(done_);
-  }
-  for (auto& r : done) Apply(est, r.get(), &reports);
-
   const bool due = (frame_counter_++ % options_.every_n_frames) == 0;
+  // Apply what the worker finished, on the images that submit the next job
+  // (every image when every_n_frames is 1): the map work of the estimator
+  // thread is batched onto one image in every_n_frames and the others run at
+  // the VIO-only cost. A result waits at most every_n_frames - 1 images; its
+  // clone is still in the window unless that exceeds it (then it is stale).
+  if (due) {
+    std::deque<std::unique_ptr<Result_>> done;
+    {
+      std::lock_guard<std::mutex> lock(mu_);
+      done.swap(done_);
+    }
+    for (auto& r : done) Apply(est, r.get(), &reports);
+  }
   if (!due || !est->initialized() || est->tracking_state() != TrackingState::kTracking) return reports;
   Result<SE3d> T_world_cam = est->CloneCameraPose(t_ns);
   if (!T_world_cam.ok()) return reports;  // e.g. a ZUPT image is not cloned

@@ -173,8 +173,9 @@ class MapUpdater {
   MapUpdater& operator=(const MapUpdater&) = delete;
 
   /// Call right after `estimator->AddImage(t_ns, image)` succeeded, on the
-  /// estimator's thread. Applies the finished jobs whose clone is still in
-  /// the window, then submits this image if it is due. Returns the reports of
+  /// estimator's thread. On the images that are due (one in every_n_frames)
+  /// it applies the finished jobs whose clone is still in the window, then
+  /// submits this image; the other images do no map work. Returns the reports of
   /// the jobs applied or discarded in this call (in synchronous mode: this
   /// image's job).
   Result<std::vector<MapJobReport>> OnFrame(Estimator* estimator, int64_t t_ns,
