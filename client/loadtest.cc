@@ -116,6 +116,7 @@ struct SlotResult {
   int64_t frames_scheduled = 0;
   int64_t frames_sent = 0;
   int64_t poses = 0;
+  int64_t poses_with_map_matches = 0;  ///< map sessions: poses that fused map matches
   int64_t server_dropped = 0;
   int64_t sessions_opened = 0;
   int64_t bytes_sent = 0;
@@ -132,6 +133,7 @@ struct PassRecorder {
   std::vector<double> latency_ms;
   std::vector<double> server_latency_ms;
   std::atomic<int64_t> matched{0};
+  std::atomic<int64_t> with_map_matches{0};
   std::atomic<int64_t> last_dropped{0};
   int64_t unmatched = 0;
 
@@ -149,6 +151,7 @@ struct PassRecorder {
         pass_start + std::chrono::nanoseconds(schedule->frame_offset_ns[it->second]);
     latency_ms.push_back(std::chrono::duration<double, std::milli>(now - scheduled).count());
     server_latency_ms.push_back(p.latency_ms);
+    if (p.num_map_matches > 0) ++with_map_matches;
     ++matched;
   }
 };
@@ -298,6 +301,7 @@ void RunSlot(RunContext& ctx, int slot, Client* client, Result<std::unique_ptr<S
     out->server_dropped += dropped;
     session->reset();  // joins the reader: rec is complete now
     out->poses += rec->matched.load();
+    out->poses_with_map_matches += rec->with_map_matches.load();
     out->latency_ms.insert(out->latency_ms.end(), rec->latency_ms.begin(), rec->latency_ms.end());
     out->server_latency_ms.insert(out->server_latency_ms.end(), rec->server_latency_ms.begin(),
                                   rec->server_latency_ms.end());
@@ -332,6 +336,14 @@ Result<RunReport> RunLoadTest(const LoadTestOptions& options, const DatasetList&
     so.imu_noise = ds.imu_noise;
     so.initial_state = ds.initial_state;
     so.preset = options.preset;
+    so.map_id = options.map_id;
+    if (!options.map_id.empty()) {
+      if (so.initial_state) {
+        so.initial_state_in_map = true;  // simulated data: the ground truth is in the map's world
+      } else {
+        so.T_map_world = Sim3d::Identity();
+      }
+    }
     so.lossless = options.lossless;
     so.imu_batch_size = options.imu_batch;
     ctx.session_options.push_back(std::move(so));
@@ -449,6 +461,7 @@ Result<RunReport> RunLoadTest(const LoadTestOptions& options, const DatasetList&
     report.frames_scheduled += r.frames_scheduled;
     report.frames_sent += r.frames_sent;
     report.poses_received += r.poses;
+    report.poses_with_map_matches += r.poses_with_map_matches;
     report.server_frames_dropped += r.server_dropped;
     report.sessions_opened += r.sessions_opened;
     bytes += r.bytes_sent;

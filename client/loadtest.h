@@ -196,6 +196,10 @@ struct LoadTestOptions {
   int imu_batch = 10;
   /// Estimator preset ("" = the server's default) and client_name prefix.
   std::string preset;
+  /// Map id: every session is a map session (NeRF-VINS map updates) with the
+  /// map frame = the dataset's ground-truth world (initial state in map
+  /// coordinates, else T_map_world = identity). "" = VIO only.
+  std::string map_id;
   std::string client_name = "nerfvins-loadtest";
   /// Ask for lossless sessions (backpressure instead of drops).
   bool lossless = false;
@@ -233,6 +237,8 @@ struct RunReport {
   int64_t frames_scheduled = 0;
   int64_t frames_sent = 0;
   int64_t poses_received = 0;  ///< poses matched to a frame sent in this run
+  /// Map sessions: of those, the poses whose frame fused map matches.
+  int64_t poses_with_map_matches = 0;
   int64_t frames_without_pose = 0;
   /// Server-reported drops: sum over sessions of the last PoseEstimate's (or
   /// SessionEnded's) frames_dropped.

@@ -234,6 +234,9 @@ void AddLoadtestCommand(CLI::App& app, int* exit_code) {
                   "gt: the ground-truth state at the first frame (as `stream --init gt`); static: from the IMU")
       ->capture_default_str();
   cmd->add_option("--preset", o.preset, "estimator preset on the server (default: the server's)");
+  cmd->add_option("--map", o.map_id,
+                  "map id: every session is a map session (use a preset with a map: section, e.g. "
+                  "ar_table_map); default: VIO only");
   cmd->add_flag("--lossless", o.lossless, "ask for lossless sessions (backpressure instead of drops)");
   cmd->add_option("--imu-batch", o.imu_batch, "IMU samples per message")->capture_default_str();
   cmd->add_option("--drain-timeout", o.drain_timeout_s,

@@ -131,6 +131,12 @@ std::string FormatTable(const std::vector<RunReport>& runs, const RealTimeCriter
     }
     std::snprintf(line, sizeof(line), ", loadavg %.1f -> %.1f\n", r.loadavg_start, r.loadavg_end);
     os << line;
+    if (r.poses_with_map_matches > 0) {
+      std::snprintf(line, sizeof(line), "  map: %lld of %lld poses fused map matches (%.1f per second per session)\n",
+                    static_cast<long long>(r.poses_with_map_matches), static_cast<long long>(r.poses_received),
+                    static_cast<double>(r.poses_with_map_matches) / (r.duration_s * std::max(1, r.sessions)));
+      os << line;
+    }
     for (const auto& [code, count] : r.errors) os << "  errors " << code << ": " << count << "\n";
     for (const std::string& m : r.error_messages) os << "  " << m << "\n";
     os << "  " << r.verdict << "\n";
@@ -161,6 +167,7 @@ nlohmann::json ToJson(const RunReport& r) {
   j["frames_scheduled"] = r.frames_scheduled;
   j["frames_sent"] = r.frames_sent;
   j["poses_received"] = r.poses_received;
+  j["poses_with_map_matches"] = r.poses_with_map_matches;
   j["frames_without_pose"] = r.frames_without_pose;
   j["server_frames_dropped"] = r.server_frames_dropped;
   j["drop_percent"] = Num(r.drop_percent);
