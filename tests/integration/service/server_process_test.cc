@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 #include <signal.h>
 
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <thread>
@@ -100,8 +101,16 @@ TEST(ServerProcess, InvalidConfigsExitAtStartNamingTheKey) {
 TEST(ServerProcess, RepositoryConfigsAreValid) {
   const std::string config = nerfvins::testkit::SourceDir() + "/config";
   std::vector<std::string> files = {"server.yaml", "server_lossless.yaml", "server_auth.yaml"};
-  if (!nerfvins::testkit::SharedPath("data/calib/ar_table_d455").empty())
+  // server_d455.yaml names the shared calibration by the relative path of a
+  // checkout next to ../shared; it is checked only where that path exists.
+  const std::string d455 = config + "/../../shared/data/calib/ar_table_d455";
+  if (std::filesystem::exists(d455)) {
     files.push_back("server_d455.yaml");
+  } else {
+    std::printf("note: server_d455.yaml not checked: it names %s, which does not exist "
+                "(the shared data is not next to this checkout)\n",
+                d455.c_str());
+  }
   for (const std::string& f : files) {
     std::string out;
     EXPECT_EQ(RunCommand(ServerExe(), {"--config", config + "/" + f, "--check-config"}, &out), 0)
