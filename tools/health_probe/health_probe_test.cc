@@ -6,6 +6,9 @@
 #include <grpcpp/generic/async_generic_service.h>
 #include <grpcpp/health_check_service_interface.h>
 #include <gtest/gtest.h>
+#include <cstdio>
+#include <sstream>
+#include <fstream>
 #include <sys/wait.h>
 
 #include <cstdlib>
@@ -178,10 +181,20 @@ TEST(HealthProbeTest, MissingCaFileIsNotFound) {
 }
 
 #ifdef NERFVINS_HEALTH_PROBE_EXE
+/// Runs the probe; on an exit code other than 0 or 1 (a crash, or a
+/// sanitizer's report: TSan exits 66) its output is printed for diagnosis.
 int RunProbe(const std::string& args) {
-  const std::string cmd = std::string(NERFVINS_HEALTH_PROBE_EXE) + " " + args + " >/dev/null 2>&1";
+  const std::string log = nerfvins::testkit::MakeTempDir("probe") + "/probe.log";
+  const std::string cmd = std::string(NERFVINS_HEALTH_PROBE_EXE) + " " + args + " >'" + log + "' 2>&1";
   const int rc = std::system(cmd.c_str());
-  return WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+  const int code = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
+  if (code != 0 && code != 1) {
+    std::ifstream in(log);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    std::printf("probe %s exited with %d; its output:\n%s\n", args.c_str(), code, ss.str().c_str());
+  }
+  return code;
 }
 
 TEST(HealthProbeCliTest, ExitCodesAreDockersContract) {
