@@ -98,3 +98,9 @@ add_subdirectory(tools)
 if(NERFVINS_BUILD_TESTS OR NERFVINS_BUILD_BENCH)
   add_subdirectory(tests)
 endif()
+
+# `nerfvins_apps`: what `cmake --install` ships (the nerfvins-* tools and the
+# production plugins), without the tests: the demo builds only this.
+get_property(_nerfvins_shipped GLOBAL PROPERTY NERFVINS_SHIPPED_TARGETS)
+add_custom_target(nerfvins_apps)
+add_dependencies(nerfvins_apps ${_nerfvins_shipped})

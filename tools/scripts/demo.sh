@@ -61,8 +61,10 @@ trap cleanup EXIT
 
 # ---- 0. packages and build ---------------------------------------------------------
 if [[ $DO_BUILD -eq 1 ]]; then
-  say "step 0/6: packages + build (tools/scripts/setup_deps.sh, log $LOGS/build.log)"
-  NERFVINS_BUILD_DIR="$BUILD_DIR" "$ROOT/tools/scripts/setup_deps.sh" > "$LOGS/build.log" 2>&1 ||
+  # Only the shipped tools and plugins (target nerfvins_apps): the tests are
+  # built by tools/scripts/test.sh, into the same folder.
+  say "step 0/6: packages + build of the tools and plugins (tools/scripts/setup_deps.sh, log $LOGS/build.log)"
+  NERFVINS_BUILD_DIR="$BUILD_DIR" "$ROOT/tools/scripts/setup_deps.sh" --target nerfvins_apps > "$LOGS/build.log" 2>&1 ||
     fail "build" "setup_deps.sh failed" "$LOGS/build.log"
 fi
 BIN="$BUILD_DIR/bin"
@@ -150,7 +152,8 @@ RUN_S=$(( $(date +%s) - T_BUILT ))
   echo
   echo "$MAP_LINE"
   echo
-  echo "Run time after the build: ${RUN_S} s. Plots: plot_vio.png, plot_nerfvins.png."
+  echo "Run time after the build: ${RUN_S} s; in all, packages and build included: $(elapsed) s."
+  echo "Plots: plot_vio.png, plot_nerfvins.png."
 } > "$OUT/summary.md"
 echo
 cat "$OUT/summary.md"

@@ -31,6 +31,9 @@ int main(int argc, char** argv) {
   app.add_option("--source", o.source_dir, "repository root holding config/estimator (default: the build's source tree)");
   app.add_option("--plugin-dir", o.plugin_dirs, "extra plugin folder, searched first (repeatable)");
   app.add_option("--seed", o.seed, "simulator seed")->capture_default_str();
+  app.add_option("--jobs,-j", o.jobs,
+                 "steps run at once; the timed Table II / III runs and the NeRF training always run alone")
+      ->capture_default_str();
   app.add_flag("--force", o.force, "redo every step even when its outputs exist");
   app.add_flag("--report-only", o.report_only,
                "run no step: rebuild the tables, figures, results.json and README.md from the outputs in --out");

@@ -3,6 +3,7 @@
 #include <sys/utsname.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -16,6 +17,7 @@
 #include <optional>
 #include <set>
 #include <sstream>
+#include <mutex>
 #include <thread>
 
 #include "server/estimator/localizer.h"
@@ -64,6 +66,9 @@ Status PaperEvalOptions::Validate() const {
   }
   if (train_nerf && mode != EvalMode::kFull) {
     return InvalidArgumentError("paper_eval: --train-nerf is only for the full mode (training is not part of --quick / --smoke)");
+  }
+  if (jobs < 1 || jobs > 64) {
+    return InvalidArgumentError("paper_eval: --jobs must be in [1, 64], got " + std::to_string(jobs));
   }
   if (report_only && force) return InvalidArgumentError("paper_eval: --report-only and --force exclude each other");
   if (train_nerf && !nerf_map_dir.empty()) {
@@ -264,6 +269,7 @@ struct RunRecord {
   bool have = false;
   std::string error;  ///< why there is no result
   json timing;
+  json meta;  ///< runs/<method>/<dataset>.meta.json (jobs, load averages)
   std::optional<eval::EvalReport> none, posyaw;
 };
 
@@ -328,11 +334,21 @@ class PaperEval {
   RelocRecord LoadReloc(const std::string& dataset);
   Result<std::vector<StampedPose>> GroundTruth(const std::string& dataset);
 
+  /// The order in which steps may run: a phase starts when the one before it
+  /// has ended (a map needs its simulated dataset, a run its map, the
+  /// relocalization baseline the VIO run).
+  enum Phase { kPhaseSim = 0, kPhaseMap = 1, kPhaseRun = 2, kPhaseReloc = 3 };
   struct Step {
     std::string name;
     std::function<bool()> done;
     std::function<Status()> run;
+    Phase phase = kPhaseSim;
+    /// Runs with no other step beside it: its wall time is reported as this
+    /// machine's figure, or it is capped by wall time (NeRF training).
+    bool exclusive = false;
   };
+  /// Runs one step (skip check, progress lines, bookkeeping); thread-safe.
+  void RunOneStep(size_t index);
 
   PaperEvalOptions o_;
   EvalPlan plan_;
@@ -345,6 +361,8 @@ class PaperEval {
   std::vector<Step> steps_;
   std::map<std::string, std::string> step_errors_;  ///< step name -> message
   PaperEvalSummary summary_;
+  std::mutex mu_;        ///< guards log_, step_errors_, summary_ and started_ while steps run
+  size_t started_ = 0;   ///< steps started so far (the progress counter)
   std::map<std::string, std::string> presets_;  ///< preset key -> path
 
   double Elapsed() const {
@@ -474,8 +492,15 @@ Status PaperEval::StepMap(const std::string& name, const std::string& renderer, 
   mo.plugin_dirs = o_.plugin_dirs;
   mo.force = true;
   mo.progress = renderer == "nerf";
-  std::ostringstream out;
-  NV_ASSIGN_OR_RETURN(map::MapBuildSummary s, map::RunMapBuild(mo, out, log_));
+  std::ostringstream out, quiet_log;
+  // Only the NeRF training (run alone) shows its progress bar on the log; the
+  // other maps may build beside another step, and keep their log in a file.
+  std::ostream& log = mo.progress ? log_ : quiet_log;
+  Result<map::MapBuildSummary> built = map::RunMapBuild(mo, out, log);
+  if (!mo.progress) {
+    NV_RETURN_IF_ERROR(WriteText(out_ / "maps" / (name + ".log"), quiet_log.str()));
+  }
+  NV_ASSIGN_OR_RETURN(map::MapBuildSummary s, std::move(built));
   json m = {{"renderer", renderer}, {"keyframes", s.keyframes}, {"seconds", s.seconds_total},
             {"dataset", plan_.map_sequence}};
   NV_RETURN_IF_ERROR(WriteText(out_ / "maps" / (name + ".summary.txt"), out.str()));
@@ -501,6 +526,7 @@ Status PaperEval::StepRun(const RunSpec& r) {
   runlog << s->BriefReport();
   json m = {{"method", r.method}, {"dataset", r.dataset}, {"preset", r.preset}, {"map", r.map_dir},
             {"loadavg_before", load_before}, {"loadavg_after", ReadLoadAvg()}, {"wall_s", s->seconds_total},
+            {"jobs", o_.jobs},
             {"preset_fingerprint", PresetFingerprint(r.preset)}};
   return WriteText(base.string() + ".meta.json", m.dump(2) + "\n");
 }
@@ -543,16 +569,17 @@ void PaperEval::BuildSteps() {
   for (const Dataset& d : datasets_) {
     steps_.push_back({"sim " + d.name + (d.scene == "default" ? "" : " (scene " + d.scene + ")"),
                       [this, d] { return fs::exists(out_ / "sim" / (d.name + ".done.json")); },
-                      [this, d] { return StepSim(d); }});
+                      [this, d] { return StepSim(d); }, kPhaseSim, false});
   }
   // Maps.
   steps_.push_back({"map mesh", [this] { return fs::exists(out_ / "maps" / "mesh.done.json"); },
-                    [this] { return StepMap("mesh", "mesh", plan_.keyframe_target); }});
+                    [this] { return StepMap("mesh", "mesh", plan_.keyframe_target); }, kPhaseMap, false});
   steps_.push_back({"map keyframe", [this] { return fs::exists(out_ / "maps" / "keyframe.done.json"); },
-                    [this] { return StepMap("keyframe", "keyframe", plan_.keyframe_target); }});
+                    [this] { return StepMap("keyframe", "keyframe", plan_.keyframe_target); }, kPhaseMap,
+                    false});
   if (o_.train_nerf) {
     steps_.push_back({"map nerf (training)", [this] { return fs::exists(out_ / "maps" / "nerf.done.json"); },
-                      [this] { return StepMap("nerf", "nerf", plan_.keyframe_target); }});
+                      [this] { return StepMap("nerf", "nerf", plan_.keyframe_target); }, kPhaseMap, true});
   }
   // Runs.
   const std::string mesh = MapDir("mesh");
@@ -577,44 +604,83 @@ void PaperEval::BuildSteps() {
     if (HaveNerf()) runs_.push_back({"nerf", ds, presets_["map_sync"], NerfMap()});
   }
   runs_.push_back({"async_mesh", plan_.sequences.front(), presets_["map_async"], mesh});
+  // Table III quotes the timings of the Table II runs on the localization
+  // sequences and of the asynchronous run: those run alone.
+  const std::set<std::string> timed_methods = {"vio", "mesh", "keyframe", "depth", "nerf", "async_mesh"};
+  const std::set<std::string> timed_datasets(plan_.sequences.begin(), plan_.sequences.end());
   for (const RunSpec& r : runs_) {
+    const bool timed = timed_methods.count(r.method) > 0 && timed_datasets.count(r.dataset) > 0;
     steps_.push_back({"run " + r.method + " " + r.dataset,
                       [this, r] { return RunDone(r); },
-                      [this, r] { return StepRun(r); }});
+                      [this, r] { return StepRun(r); }, kPhaseRun, timed});
   }
   for (const std::string& s : plan_.sequences) {
     steps_.push_back({"reloc " + s, [this, s] { return fs::exists(out_ / "reloc" / (s + ".json")); },
-                      [this, s] { return StepReloc(s); }});
+                      [this, s] { return StepReloc(s); }, kPhaseReloc, false});
+  }
+}
+
+void PaperEval::RunOneStep(size_t index) {
+  Step& st = steps_[index];
+  const size_t n = steps_.size();
+  auto head = [&](size_t k) {
+    char buf[64];
+    std::snprintf(buf, sizeof buf, "[%2zu/%zu] %s ", k, n, Clock(Elapsed()).c_str());
+    return std::string(buf);
+  };
+  {
+    // One critical section from the counter to the line, so the numbers print in order.
+    std::lock_guard<std::mutex> lock(mu_);
+    const size_t k = ++started_;
+    if (o_.report_only) {
+      log_ << head(k) << st.name << ": not run (--report-only)\n";
+      return;
+    }
+    if (!o_.force && st.done()) {
+      log_ << head(k) << st.name << ": skipped (outputs exist)\n" << std::flush;
+      ++summary_.steps_skipped;
+      return;
+    }
+    log_ << head(k) << st.name << (st.exclusive ? " (alone)" : "") << " ...\n" << std::flush;
+  }
+  const double t = Elapsed();
+  const Status s = st.run();
+  std::lock_guard<std::mutex> lock(mu_);
+  // With jobs > 1 the lines of several steps interleave: the end line names its step.
+  const std::string who = o_.jobs > 1 ? "        " + st.name + ": " : "        ";
+  if (s.ok()) {
+    ++summary_.steps_run;
+    log_ << who << "done in " << Fixed(Elapsed() - t, 1) << " s (load " << ReadLoadAvg() << ")\n" << std::flush;
+  } else {
+    ++summary_.steps_failed;
+    step_errors_[st.name] = s.ToString();
+    summary_.failures.push_back(st.name + ": " + s.ToString());
+    log_ << who << "FAILED after " << Fixed(Elapsed() - t, 1) << " s: " << s.ToString() << "\n" << std::flush;
   }
 }
 
 void PaperEval::RunSteps() {
-  const size_t n = steps_.size();
-  for (size_t i = 0; i < n; ++i) {
-    Step& st = steps_[i];
-    char head[64];
-    std::snprintf(head, sizeof head, "[%2zu/%zu] %s ", i + 1, n, Clock(Elapsed()).c_str());
-    if (o_.report_only) {
-      log_ << head << st.name << ": not run (--report-only)\n";
-      continue;
+  for (Phase phase : {kPhaseSim, kPhaseMap, kPhaseRun, kPhaseReloc}) {
+    std::vector<size_t> shared, alone;
+    for (size_t i = 0; i < steps_.size(); ++i) {
+      if (steps_[i].phase != phase) continue;
+      (steps_[i].exclusive ? alone : shared).push_back(i);
     }
-    if (!o_.force && st.done()) {
-      log_ << head << st.name << ": skipped (outputs exist)\n" << std::flush;
-      ++summary_.steps_skipped;
-      continue;
-    }
-    log_ << head << st.name << " ...\n" << std::flush;
-    const double t = Elapsed();
-    Status s = st.run();
-    if (s.ok()) {
-      ++summary_.steps_run;
-      log_ << "        done in " << Fixed(Elapsed() - t, 1) << " s (load " << ReadLoadAvg() << ")\n" << std::flush;
-    } else {
-      ++summary_.steps_failed;
-      step_errors_[st.name] = s.ToString();
-      summary_.failures.push_back(st.name + ": " + s.ToString());
-      log_ << "        FAILED after " << Fixed(Elapsed() - t, 1) << " s: " << s.ToString() << "\n" << std::flush;
-    }
+    // The steps that run alone first (the Table II runs are the ones a reader
+    // looks for in a run cut short), then the shared steps, `jobs` at a time
+    // (each step touches only its own outputs; the run, map and sim libraries
+    // keep no global state beyond cv::setNumThreads, which every run sets to
+    // the same value).
+    for (size_t i : alone) RunOneStep(i);
+    std::atomic<size_t> next{0};
+    auto worker = [&] {
+      for (size_t j = next++; j < shared.size(); j = next++) RunOneStep(shared[j]);
+    };
+    const size_t workers = std::min<size_t>(static_cast<size_t>(o_.jobs), shared.size());
+    std::vector<std::thread> pool;
+    for (size_t w = 1; w < workers; ++w) pool.emplace_back(worker);
+    worker();
+    for (std::thread& th : pool) th.join();
   }
 }
 
@@ -641,6 +707,7 @@ RunRecord PaperEval::LoadRun(const RunSpec& r) {
     return rec;
   }
   rec.timing = *t;
+  if (Result<json> m = ReadJson(base.string() + ".meta.json"); m.ok()) rec.meta = *m;
   Result<std::vector<StampedPose>> est = ReadTumTrajectory(base.string() + ".txt");
   Result<std::vector<StampedPose>> gt = GroundTruth(r.dataset);
   if (!est.ok() || !gt.ok()) {
@@ -866,7 +933,22 @@ Status PaperEval::Report() {
                                    : DescribeMapPreset(presets_["table1_" + plan_.descriptors.front()]))
      << " (presets/table1_*.yaml). ✗ marks a failure as in the paper (ATE over 5 deg or 10 cm). "
      << "ms per extraction = the median describe time of a map update (live + rendered image) / 2; "
-     << "matches and inliers per applied update, averaged over the sequences.\n\n";
+     << "matches and inliers per applied update, averaged over the sequences.";
+  {
+    // Table I runs may share the machine with other steps (--jobs): say so.
+    int jobs_max = 0;
+    for (const std::string& d : plan_.descriptors) {
+      for (const std::string& sq : plan_.table1_sequences) {
+        const RunRecord* r = get("table1_" + d, sq);
+        if (r && r->have) jobs_max = std::max(jobs_max, r->meta.value("jobs", 1));
+      }
+    }
+    if (jobs_max > 1) {
+      t1 << " These runs ran up to " << jobs_max << " steps at once on the " << machine.cores
+         << " cores (--jobs), so their ms are those of a loaded machine (see Table III for timings run alone).";
+    }
+    t1 << "\n\n";
+  }
   {
     t1 << "| Descriptor | ms / extraction | matches / update | inliers / update |";
     for (const std::string& s : plan_.table1_sequences) t1 << " " << s << " |";
@@ -1353,7 +1435,7 @@ Result<PaperEvalSummary> PaperEval::Run() {
     json calls = json::array();
     if (Result<json> old = ReadJson(out_ / "calls.json"); old.ok() && old->is_array()) calls = *old;
     calls.push_back({{"started_utc", started}, {"commit", commit}, {"commit_dirty", dirty},
-                     {"mode", EvalModeName(o_.mode)}, {"steps_run", summary_.steps_run},
+                     {"mode", EvalModeName(o_.mode)}, {"jobs", o_.jobs}, {"steps_run", summary_.steps_run},
                      {"steps_skipped", summary_.steps_skipped}, {"steps_failed", summary_.steps_failed},
                      {"seconds", Elapsed()}, {"loadavg_start", load_start}, {"loadavg_end", ReadLoadAvg()}});
     NV_RETURN_IF_ERROR(WriteText(out_ / "calls.json", calls.dump(2) + "\n"));

@@ -24,6 +24,9 @@
 // table1..table4.md, results.json, README.md. Every step is skipped when its
 // outputs exist (resume) unless `force`; the tables, figures, results.json
 // and README.md are rebuilt from the step outputs at every call.
+//
+// Steps run in phases (sims, maps, runs, relocalization), each phase's
+// exclusive steps one by one and then its shared steps `jobs` at a time.
 #pragma once
 
 #include <cstdint>
@@ -56,6 +59,12 @@ struct PaperEvalOptions {
   std::vector<std::string> plugin_dirs;  ///< searched first
   uint64_t seed = 1;                     ///< simulator seed
   bool force = false;                    ///< redo steps whose outputs exist
+  /// Steps run at once (>= 1). Sims, maps, the Table I and Table IV runs and
+  /// the relocalization baseline run `jobs` at a time; the steps whose
+  /// timings are reported as this machine's (the Table II / III runs, the
+  /// asynchronous real-time run) and the NeRF training (a wall-time cap) run
+  /// alone. Accuracy does not depend on it (map updates are synchronous).
+  int jobs = 1;
   /// Run no step: rebuild the tables, figures, results.json and README.md
   /// from the step outputs already in out_dir.
   bool report_only = false;

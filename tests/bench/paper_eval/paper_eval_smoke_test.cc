@@ -2,7 +2,8 @@
 // configuration (ar_table_02 only, 3 s, descriptors orb + akaze, every
 // method), then the checks that every table, figure and results.json exist,
 // hold numbers where the method ran, and that a second call resumes (skips
-// every step).
+// every step). The first call runs two steps at a time (--jobs 2), the
+// resuming one the default single step.
 #include <gtest/gtest.h>
 
 #include <cstdio>
@@ -54,8 +55,12 @@ TEST(PaperEvalSmokeTest, WritesTablesWithNumbersAndResumes) {
   const std::string cmd = std::string(NERFVINS_PAPER_EVAL_EXE) + " --smoke --out " + out + " --shared " +
                           nerfvins::testkit::SharedDir() + " --plugin-dir " + nerfvins::testkit::PluginDir();
   std::string log;
-  ASSERT_EQ(RunCommand(cmd, &log), 0) << log;
+  ASSERT_EQ(RunCommand(cmd + " --jobs 2", &log), 0) << log;
   EXPECT_NE(log.find("[ 1/"), std::string::npos) << "a progress line per step\n" << log;
+  // The runs whose timings Table III quotes ran alone, the others two at a time.
+  EXPECT_NE(log.find("run vio ar_table_02 (alone) ..."), std::string::npos) << log;
+  EXPECT_NE(log.find("run async_mesh ar_table_02 (alone) ..."), std::string::npos) << log;
+  EXPECT_NE(log.find("run table1_orb ar_table_02 ..."), std::string::npos) << log;
 
   for (const char* f : {"table1.md", "table2.md", "table3.md", "table4.md", "README.md", "results.json",
                         "figures/recall.png", "figures/rpe_trans.png", "figures/rpe_rot.png",
@@ -103,6 +108,14 @@ TEST(PaperEvalSmokeTest, WritesTablesWithNumbersAndResumes) {
   ASSERT_EQ(RunCommand(cmd, &log2), 0) << log2;
   EXPECT_EQ(log2.find(" ...\n"), std::string::npos) << "a step ran again:\n" << log2;
   EXPECT_NE(log2.find("skipped (outputs exist)"), std::string::npos) << log2;
+}
+
+TEST(PaperEvalSmokeTest, RejectsBadJobs) {
+  const std::string out = nerfvins::testkit::MakeTempDir("paper_eval_badjobs");
+  std::string log;
+  const int rc = RunCommand(std::string(NERFVINS_PAPER_EVAL_EXE) + " --smoke --jobs 0 --out " + out, &log);
+  EXPECT_EQ(rc, 2) << log;
+  EXPECT_NE(log.find("--jobs must be in [1, 64], got 0"), std::string::npos) << log;
 }
 
 TEST(PaperEvalSmokeTest, ClearErrorForMissingSharedData) {
