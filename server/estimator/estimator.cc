@@ -81,7 +81,7 @@ Estimator::Estimator(const EstimatorOptions& options, const CameraCalibration& c
       calib_(calib),
       noise_(ScaledNoise(noise, options.propagator)),
       tracker_(std::move(tracker)),
-      initializer_(options.initializer, noise_, options.propagator.gravity),
+      initializer_(options.initializer, noise_),
       msckf_(options.msckf, MakeLin(options.state, options.msckf.pixel_sigma,
                                     options.msckf.pixel_drift_sigma, calib.camera)),
       slam_(options.slam, MakeLin(options.state, options.slam.pixel_sigma, 0.0, calib.camera),

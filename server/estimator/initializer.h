@@ -71,8 +71,10 @@ struct InitialState {
 
 class StaticInitializer {
  public:
-  StaticInitializer(const InitializerOptions& options, const ImuNoise& noise, double gravity = kGravity)
-      : options_(options), noise_(noise), gravity_(gravity) {}
+  /// Only the direction of the mean specific force is used (the tilt), so
+  /// no gravity magnitude is needed.
+  StaticInitializer(const InitializerOptions& options, const ImuNoise& noise)
+      : options_(options), noise_(noise) {}
 
   /// Tries to initialize from the buffered IMU (sorted). Returns nullopt and a
   /// reason in `why` (if given) while the conditions are not met.
@@ -87,7 +89,6 @@ class StaticInitializer {
  private:
   InitializerOptions options_;
   ImuNoise noise_;
-  double gravity_;
 };
 
 /// The rotation R_world_imu with yaw 0 whose world z axis is `accel_mean`
