@@ -14,8 +14,9 @@ int main(int argc, char** argv) {
       "maps from ground truth, runs VIO only, NeRF-VINS (mesh oracle; nerf with --nerf-map), the keyframe "
       "baseline, depth-aided NeRF-VINS, the descriptors of Table I and the single-shot PnP relocalization "
       "baseline, and writes table1..4.md, figures/*.png, results.json and README.md into --out. Every step is "
-      "skipped when its outputs exist (resume); --force redoes them. The full mode runs whole sequences and "
-      "takes hours on 2 cores; --quick (20 s segments) about 20 minutes."};
+      "skipped when its outputs exist (resume); --force redoes them. The full mode runs whole sequences: about "
+      "1 hour on 2 quiet cores with --jobs 2 (1.5-2 h with --jobs 1); --quick (20 s segments) about 6 minutes "
+      "with --jobs 2, 15 on a loaded machine."};
   PaperEvalOptions o;
   bool quick = false, smoke = false;
   app.add_option("--out", o.out_dir, "output folder (created; reused to resume)")->required();
