@@ -15,7 +15,7 @@ int main(int argc, char** argv) {
       "baseline, depth-aided NeRF-VINS, the descriptors of Table I and the single-shot PnP relocalization "
       "baseline, and writes table1..4.md, figures/*.png, results.json and README.md into --out. Every step is "
       "skipped when its outputs exist (resume); --force redoes them. The full mode runs whole sequences: about "
-      "1 hour on 2 quiet cores with --jobs 2 (1.5-2 h with --jobs 1); --quick (20 s segments) about 6 minutes "
+      "1 hour on 2 quiet cores with --jobs 2 (its steps add up to 1.7 h, an upper bound for --jobs 1); --quick (20 s segments) about 6 minutes "
       "with --jobs 2, 15 on a loaded machine."};
   PaperEvalOptions o;
   bool quick = false, smoke = false;
