@@ -110,6 +110,32 @@ TEST(PaperEvalSmokeTest, WritesTablesWithNumbersAndResumes) {
   EXPECT_NE(log2.find("skipped (outputs exist)"), std::string::npos) << log2;
 }
 
+// --jobs changes only what runs beside what: with synchronous map updates the
+// trajectories are the same, byte for byte, as a single-step call's (the
+// asynchronous run is left out: its updates depend on timing).
+TEST(PaperEvalSmokeTest, JobsDoNotChangeTrajectories) {
+  NV_REQUIRE_SHARED(traj, "data/trajectories/ar_table_02.txt");
+  NV_REQUIRE_SHARED(fsrcnn, "models/fsrcnn/FSRCNN_x3.pb");
+  const std::string base = std::string(NERFVINS_PAPER_EVAL_EXE) + " --smoke --descriptors orb --shared " +
+                           nerfvins::testkit::SharedDir() + " --plugin-dir " + nerfvins::testkit::PluginDir();
+  const std::string one = nerfvins::testkit::MakeTempDir("paper_eval_jobs1");
+  const std::string two = nerfvins::testkit::MakeTempDir("paper_eval_jobs2");
+  std::string log1, log2;
+  ASSERT_EQ(RunCommand(base + " --jobs 1 --out " + one, &log1), 0) << log1;
+  ASSERT_EQ(RunCommand(base + " --jobs 2 --out " + two, &log2), 0) << log2;
+  int compared = 0;
+  for (const auto& e : fs::recursive_directory_iterator(fs::path(one) / "runs")) {
+    if (e.path().extension() != ".txt" || e.path().parent_path().filename() == "async_mesh") continue;
+    const fs::path other = fs::path(two) / fs::relative(e.path(), one);
+    ASSERT_TRUE(fs::exists(other)) << other;
+    const std::string a = ReadFile(e.path()), b = ReadFile(other);
+    EXPECT_FALSE(a.empty()) << e.path();
+    EXPECT_TRUE(a == b) << e.path() << " differs between --jobs 1 and --jobs 2";
+    ++compared;
+  }
+  EXPECT_GE(compared, 8) << "vio, mesh, keyframe, depth, table1_orb and the Table IV runs";
+}
+
 TEST(PaperEvalSmokeTest, RejectsBadJobs) {
   const std::string out = nerfvins::testkit::MakeTempDir("paper_eval_badjobs");
   std::string log;
