@@ -24,6 +24,24 @@ bool Contains(const std::string& s, const std::string& sub) {
   return s.find(sub) != std::string::npos;
 }
 
+TEST(GroundTruthPoseAt, InterpolatesBetweenStatesAndRefusesOutsideTheRange) {
+  std::vector<GroundTruthState> gt(2);
+  gt[0].t_ns = 1000;
+  gt[0].T_world_imu = SE3d(Quat::Identity(), Vec3(0, 0, 0));
+  gt[1].t_ns = 2000;
+  gt[1].T_world_imu = SE3d(Quat(Eigen::AngleAxisd(0.4, Vec3::UnitZ())), Vec3(1, -2, 4));
+  EXPECT_FALSE(GroundTruthPoseAt({}, 1500).has_value());
+  EXPECT_FALSE(GroundTruthPoseAt(gt, 999).has_value());
+  EXPECT_FALSE(GroundTruthPoseAt(gt, 2001).has_value());
+  const std::optional<SE3d> end = GroundTruthPoseAt(gt, 2000);
+  ASSERT_TRUE(end.has_value());
+  EXPECT_LT((end->p() - Vec3(1, -2, 4)).norm(), 1e-12);
+  const std::optional<SE3d> quarter = GroundTruthPoseAt(gt, 1250);
+  ASSERT_TRUE(quarter.has_value());
+  EXPECT_LT((quarter->p() - Vec3(0.25, -0.5, 1.0)).norm(), 1e-12);
+  EXPECT_NEAR(quarter->q().angularDistance(Quat::Identity()), 0.1, 1e-12);
+}
+
 TEST(AslDataset, ReadsRealEurocExcerpt) {
   NV_REQUIRE_SHARED(dir, "data/euroc_v1_01_start");
   auto ds = ReadAslDataset(dir);

@@ -3,10 +3,12 @@
 // frame, SI units.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include "server/geometry/camera.h"
 #include "server/geometry/lie.h"
@@ -45,6 +47,19 @@ struct GroundTruthState {
   Vec3 bias_gyro = Vec3::Zero();    ///< rad/s
   Vec3 bias_accel = Vec3::Zero();   ///< m/s^2
 };
+
+/// The ground-truth IMU pose at t_ns, interpolated between the bracketing
+/// states (slerp + lerp, geometry Interpolate); nullopt outside the
+/// ground truth's time range. `gt` sorted by time.
+inline std::optional<SE3d> GroundTruthPoseAt(const std::vector<GroundTruthState>& gt, int64_t t_ns) {
+  if (gt.empty() || t_ns < gt.front().t_ns || t_ns > gt.back().t_ns) return std::nullopt;
+  auto it = std::lower_bound(gt.begin(), gt.end(), t_ns,
+                             [](const GroundTruthState& g, int64_t t) { return g.t_ns < t; });
+  if (it->t_ns == t_ns || it == gt.begin()) return it->T_world_imu;
+  const GroundTruthState& a = *(it - 1);
+  const double u = static_cast<double>(t_ns - a.t_ns) / static_cast<double>(it->t_ns - a.t_ns);
+  return Interpolate(a.T_world_imu, it->T_world_imu, u);
+}
 
 /// A camera frame record: the stamp and the image file (absolute path).
 struct ImageRecord {

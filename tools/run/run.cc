@@ -222,19 +222,6 @@ Result<MapPlugins> LoadMapPlugins(const RunOptions& options, const estimator::Ma
   return out;
 }
 
-/// The ground-truth IMU pose at t (linear / slerp between the bracketing states).
-std::optional<SE3d> GroundTruthAt(const std::vector<GroundTruthState>& gt, int64_t t_ns) {
-  if (gt.empty() || t_ns < gt.front().t_ns || t_ns > gt.back().t_ns) return std::nullopt;
-  auto it = std::lower_bound(gt.begin(), gt.end(), t_ns,
-                             [](const GroundTruthState& g, int64_t t) { return g.t_ns < t; });
-  if (it->t_ns == t_ns || it == gt.begin()) return it->T_world_imu;
-  const GroundTruthState& a = *(it - 1);
-  const GroundTruthState& b = *it;
-  const double u = static_cast<double>(t_ns - a.t_ns) / static_cast<double>(b.t_ns - a.t_ns);
-  return SE3d(a.T_world_imu.q().slerp(u, b.T_world_imu.q()),
-              (1 - u) * a.T_world_imu.p() + u * b.T_world_imu.p());
-}
-
 }  // namespace
 
 Result<RunSummary> RunEstimator(const RunOptions& options, std::ostream& log) {
@@ -403,7 +390,7 @@ Result<RunSummary> RunEstimator(const RunOptions& options, std::ostream& log) {
     if (out->tracking == TrackingState::kInitializing) continue;
     if (plugins && !loc->map() && plugins->renderer) {
       // gt-first: align the map once the estimator has a pose.
-      std::optional<SE3d> T_gt = GroundTruthAt(data.groundtruth, t_imu);
+      std::optional<SE3d> T_gt = GroundTruthPoseAt(data.groundtruth, t_imu);
       if (T_gt) {
         const Sim3d T(T_gt.value() * out->T_world_imu.inverse());
         NV_RETURN_IF_ERROR(enable_map(T));

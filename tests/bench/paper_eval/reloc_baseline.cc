@@ -48,19 +48,6 @@ std::vector<StampedPose> RelocResult::SuccessfulPoses() const {
 
 namespace {
 
-/// The ground-truth IMU pose at t (linear / slerp between bracketing states).
-std::optional<SE3d> GroundTruthAt(const std::vector<GroundTruthState>& gt, int64_t t_ns) {
-  if (gt.empty() || t_ns < gt.front().t_ns || t_ns > gt.back().t_ns) return std::nullopt;
-  auto it = std::lower_bound(gt.begin(), gt.end(), t_ns,
-                             [](const GroundTruthState& g, int64_t t) { return g.t_ns < t; });
-  if (it->t_ns == t_ns || it == gt.begin()) return it->T_world_imu;
-  const GroundTruthState& a = *(it - 1);
-  const GroundTruthState& b = *it;
-  const double u = static_cast<double>(t_ns - a.t_ns) / static_cast<double>(b.t_ns - a.t_ns);
-  return SE3d(a.T_world_imu.q().slerp(u, b.T_world_imu.q()),
-              (1 - u) * a.T_world_imu.p() + u * b.T_world_imu.p());
-}
-
 /// The VIO pose nearest to t_s within 2 ms.
 std::optional<SE3d> VioAt(const std::vector<StampedPose>& vio, double t_s) {
   auto it = std::lower_bound(vio.begin(), vio.end(), t_s,
@@ -136,7 +123,7 @@ Result<RelocResult> RunRelocBaseline(const RelocOptions& o) {
     const std::optional<SE3d> T_world_imu_vio = VioAt(vio, t_imu_s);
     if (!T_world_imu_vio) continue;
     if (with_pose++ % o.every_n != 0) continue;
-    const std::optional<SE3d> T_world_imu_gt = GroundTruthAt(data.groundtruth, t_imu_ns);
+    const std::optional<SE3d> T_world_imu_gt = GroundTruthPoseAt(data.groundtruth, t_imu_ns);
     if (!T_world_imu_gt) continue;
     const auto t0 = std::chrono::steady_clock::now();
     RelocFrame frame;
