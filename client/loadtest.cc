@@ -27,11 +27,14 @@ Status LoadTestOptions::Validate() const {
   if (!(duration_s > 0) || !std::isfinite(duration_s))
     return InvalidArgumentError("--duration must be > 0 s, got " + std::to_string(duration_s));
   if (!(rate > 0) || rate > 100)
-    return InvalidArgumentError("--rate must be 'realtime' or a factor in (0, 100], got " + std::to_string(rate));
+    return InvalidArgumentError("--rate must be 'realtime' or a factor in (0, 100], got " +
+                                std::to_string(rate));
   if (imu_batch < 1 || imu_batch > 1000)
-    return InvalidArgumentError("--imu-batch must be in [1, 1000], got " + std::to_string(imu_batch));
+    return InvalidArgumentError("--imu-batch must be in [1, 1000], got " +
+                                std::to_string(imu_batch));
   if (!(drain_timeout_s >= 0) || drain_timeout_s > 600)
-    return InvalidArgumentError("--drain-timeout must be in [0, 600] s, got " + std::to_string(drain_timeout_s));
+    return InvalidArgumentError("--drain-timeout must be in [0, 600] s, got " +
+                                std::to_string(drain_timeout_s));
   if (server_pid < 0) return InvalidArgumentError("--server-pid must be >= 0");
   return Status::Ok();
 }
@@ -47,7 +50,8 @@ Schedule BuildSchedule(const LoadTestDataset& ds, int imu_batch, double rate) {
   int pending_begin = 0;
   for (size_t k = 0; k <= ds.frames.size(); ++k) {
     const bool have_frame = k < ds.frames.size();
-    const int64_t t_frame = have_frame ? ds.frames[k].t_ns + offset_ns : std::numeric_limits<int64_t>::max();
+    const int64_t t_frame =
+        have_frame ? ds.frames[k].t_ns + offset_ns : std::numeric_limits<int64_t>::max();
     // IMU strictly before the frame's imu time, plus the sample at it (IMU first).
     while (i < ds.imu.size() && ds.imu[i].t_ns <= t_frame) {
       ++i;
@@ -64,7 +68,8 @@ Schedule BuildSchedule(const LoadTestDataset& ds, int imu_batch, double rate) {
     }
   }
   if (pending_begin < static_cast<int>(ds.imu.size()))
-    s.steps.push_back({wall(ds.imu.back().t_ns), pending_begin, static_cast<int>(ds.imu.size()), -1});
+    s.steps.push_back(
+        {wall(ds.imu.back().t_ns), pending_begin, static_cast<int>(ds.imu.size()), -1});
   const double frame_rate = ds.frame_rate_hz > 0 ? ds.frame_rate_hz : 30.0;
   s.frame_period_ns = static_cast<int64_t>(std::llround(1e9 / (frame_rate * rate)));
   s.pass_period_ns = (s.steps.empty() ? 0 : s.steps.back().offset_ns) + s.frame_period_ns;
@@ -174,7 +179,8 @@ struct RunContext {
 
 void WaitForSnapshot(RunContext& ctx) {
   std::unique_lock<std::mutex> lk(ctx.latch_mu);
-  ctx.latch_cv.wait_until(lk, ctx.end + std::chrono::seconds(15), [&] { return ctx.snapshot_taken; });
+  ctx.latch_cv.wait_until(lk, ctx.end + std::chrono::seconds(15),
+                          [&] { return ctx.snapshot_taken; });
 }
 
 // Runs one slot: passes over the dataset until the end of the schedule.
@@ -188,7 +194,8 @@ void RunSlot(RunContext& ctx, int slot, Client* client, Result<std::unique_ptr<S
   Clock::time_point pass_start =
       ctx.start + std::chrono::nanoseconds(sch.frame_period_ns * slot / std::max(1, n));
   // Frames scheduled for this slot over the whole run (the schedule is fixed).
-  for (Clock::time_point ps = pass_start; ps < ctx.end; ps += std::chrono::nanoseconds(sch.pass_period_ns)) {
+  for (Clock::time_point ps = pass_start; ps < ctx.end;
+       ps += std::chrono::nanoseconds(sch.pass_period_ns)) {
     for (int64_t off : sch.frame_offset_ns)
       if (ps + std::chrono::nanoseconds(off) < ctx.end) ++out->frames_scheduled;
     if (sch.pass_period_ns <= 0) break;
@@ -209,15 +216,17 @@ void RunSlot(RunContext& ctx, int slot, Client* client, Result<std::unique_ptr<S
       rec->got.assign(ds.frames.size(), 0);
       rec->sent.assign(ds.frames.size(), 0);
       SessionOptions so = ctx.session_options[k];
-      so.client_name = ctx.name_prefix + "-s" + std::to_string(slot) + "-p" + std::to_string(out->sessions_opened);
+      so.client_name = ctx.name_prefix + "-s" + std::to_string(slot) + "-p" +
+                       std::to_string(out->sessions_opened);
       SessionCallbacks cb;
       PassRecorder* raw = rec.get();
       cb.on_pose = [raw](const PoseUpdate& p) { raw->OnPose(p); };
       session = client->OpenSession(so, cb);
     }
     if (!session.ok()) {
-      out->errors.emplace_back(session.status().code(), "slot " + std::to_string(slot) +
-                                                            ": opening a session: " + session.status().message());
+      out->errors.emplace_back(
+          session.status().code(),
+          "slot " + std::to_string(slot) + ": opening a session: " + session.status().message());
       break;
     }
     rec->pass_start = pass_start;
@@ -255,7 +264,8 @@ void RunSlot(RunContext& ctx, int slot, Client* client, Result<std::unique_ptr<S
         }
         ++frames_sent;
         out->bytes_sent += ds.frames[st.frame].wire_bytes;
-        out->send_lag_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - due).count());
+        out->send_lag_ms.push_back(
+            std::chrono::duration<double, std::milli>(Clock::now() - due).count());
       } else {
         push = s.Flush();
         if (!push.ok()) break;
@@ -269,7 +279,8 @@ void RunSlot(RunContext& ctx, int slot, Client* client, Result<std::unique_ptr<S
       if (last_pass) WaitForSnapshot(ctx);
       // Drain: wait for the poses (or server-reported drops) of every frame sent.
       const Clock::time_point drain_deadline =
-          Clock::now() + std::chrono::microseconds(static_cast<int64_t>(ctx.options->drain_timeout_s * 1e6));
+          Clock::now() +
+          std::chrono::microseconds(static_cast<int64_t>(ctx.options->drain_timeout_s * 1e6));
       while (rec->matched.load() + rec->last_dropped.load() < frames_sent && !s.done() &&
              Clock::now() < drain_deadline)
         std::this_thread::sleep_for(std::chrono::milliseconds(2));
@@ -285,8 +296,9 @@ void RunSlot(RunContext& ctx, int slot, Client* client, Result<std::unique_ptr<S
       } else {
         final_status = s.Close("loadtest: end of pass");
         if (!final_status.ok()) {
-          out->errors.emplace_back(final_status.code(),
-                                   "slot " + std::to_string(slot) + ": the stream ended with " + final_status.message());
+          out->errors.emplace_back(
+              final_status.code(),
+              "slot " + std::to_string(slot) + ": the stream ended with " + final_status.message());
           stop = true;
         }
       }
@@ -297,7 +309,8 @@ void RunSlot(RunContext& ctx, int slot, Client* client, Result<std::unique_ptr<S
       stop = true;
     }
     int64_t dropped = rec->last_dropped.load();
-    if (std::optional<SessionSummary> sum = s.summary()) dropped = std::max(dropped, sum->frames_dropped);
+    if (std::optional<SessionSummary> sum = s.summary())
+      dropped = std::max(dropped, sum->frames_dropped);
     out->server_dropped += dropped;
     session->reset();  // joins the reader: rec is complete now
     out->poses += rec->matched.load();
@@ -311,7 +324,8 @@ void RunSlot(RunContext& ctx, int slot, Client* client, Result<std::unique_ptr<S
 
 }  // namespace
 
-Result<RunReport> RunLoadTest(const LoadTestOptions& options, std::shared_ptr<const LoadTestDataset> dataset,
+Result<RunReport> RunLoadTest(const LoadTestOptions& options,
+                              std::shared_ptr<const LoadTestDataset> dataset,
                               const RealTimeCriteria& criteria) {
   return RunLoadTest(options, DatasetList{std::move(dataset)}, criteria);
 }
@@ -327,7 +341,8 @@ Result<RunReport> RunLoadTest(const LoadTestOptions& options, const DatasetList&
   for (size_t k = 0; k < datasets.size(); ++k) {
     if (!datasets[k] || datasets[k]->frames.empty())
       return InvalidArgumentError("loadtest: dataset " + std::to_string(k) +
-                                  (datasets[k] ? " (" + datasets[k]->dir + ")" : std::string()) + " has no frames");
+                                  (datasets[k] ? " (" + datasets[k]->dir + ")" : std::string()) +
+                                  " has no frames");
     const LoadTestDataset& ds = *datasets[k];
     ctx.datasets.push_back(&ds);
     ctx.schedules.push_back(BuildSchedule(ds, options.imu_batch, options.rate));
@@ -349,14 +364,16 @@ Result<RunReport> RunLoadTest(const LoadTestOptions& options, const DatasetList&
     ctx.session_options.push_back(std::move(so));
   }
   const int n = options.sessions;
-  ctx.name_prefix = options.client_name + "-" + std::to_string(getpid()) + "-r" + std::to_string(run_counter++);
+  ctx.name_prefix =
+      options.client_name + "-" + std::to_string(getpid()) + "-r" + std::to_string(run_counter++);
 
   NV_ASSIGN_OR_RETURN(std::unique_ptr<Client> status_client, Client::Connect(options.connect));
 
   // ---- connect and open every session before the clock starts ----
   if (options.progress)
     std::fprintf(stderr, "[loadtest] N=%d: opening %d sessions on %s (%zu dataset%s)\n", n, n,
-                 options.connect.address.c_str(), ctx.datasets.size(), ctx.datasets.size() == 1 ? "" : "s");
+                 options.connect.address.c_str(), ctx.datasets.size(),
+                 ctx.datasets.size() == 1 ? "" : "s");
   std::vector<std::unique_ptr<Client>> clients(n);
   std::vector<Result<std::unique_ptr<Session>>> firsts;
   std::vector<std::shared_ptr<PassRecorder>> recs(n);
@@ -396,7 +413,8 @@ Result<RunReport> RunLoadTest(const LoadTestOptions& options, const DatasetList&
   report.loadavg_start = LoadAverage1();
   double server_cpu0 = 0, server_cpu1 = 0;
   int server_threads = 0;
-  const bool have_pid = options.server_pid > 0 && ProcessCpu(options.server_pid, &server_cpu0, &server_threads);
+  const bool have_pid =
+      options.server_pid > 0 && ProcessCpu(options.server_pid, &server_cpu0, &server_threads);
   const double client_cpu0 = CpuSecondsSelf();
   ctx.start = Clock::now() + std::chrono::milliseconds(100);
   ctx.end = ctx.start + std::chrono::microseconds(static_cast<int64_t>(options.duration_s * 1e6));
@@ -404,14 +422,14 @@ Result<RunReport> RunLoadTest(const LoadTestOptions& options, const DatasetList&
   std::vector<std::thread> threads;
   threads.reserve(n);
   for (int i = 0; i < n; ++i) {
-    threads.emplace_back([&, i] {
-      RunSlot(ctx, i, clients[i].get(), std::move(firsts[i]), recs[i], &results[i]);
-    });
+    threads.emplace_back(
+        [&, i] { RunSlot(ctx, i, clients[i].get(), std::move(firsts[i]), recs[i], &results[i]); });
   }
 
   // Progress while the schedule runs, then the end-of-schedule snapshot.
   if (options.progress) {
-    for (Clock::time_point t = ctx.start + std::chrono::seconds(5); t < ctx.end; t += std::chrono::seconds(5)) {
+    for (Clock::time_point t = ctx.start + std::chrono::seconds(5); t < ctx.end;
+         t += std::chrono::seconds(5)) {
       std::this_thread::sleep_until(t);
       std::fprintf(stderr, "[loadtest] N=%d: %.0f/%.0f s\n", n,
                    std::chrono::duration<double>(t - ctx.start).count(), options.duration_s);
@@ -446,9 +464,11 @@ Result<RunReport> RunLoadTest(const LoadTestOptions& options, const DatasetList&
     }
     if (report.server_cpu.frames_processed > 0)
       report.server_cpu.estimator_ms_per_frame =
-          1e3 * report.server_cpu.estimator_cpu_s / static_cast<double>(report.server_cpu.frames_processed);
+          1e3 * report.server_cpu.estimator_cpu_s /
+          static_cast<double>(report.server_cpu.frames_processed);
   } else {
-    report.error_messages.push_back("GetStatus at the end of the schedule failed: " + st.status().ToString());
+    report.error_messages.push_back("GetStatus at the end of the schedule failed: " +
+                                    st.status().ToString());
   }
 
   // ---- merge ----
@@ -474,20 +494,22 @@ Result<RunReport> RunLoadTest(const LoadTestOptions& options, const DatasetList&
   report.server_latency = Summarize(std::move(slat));
   report.send_lag = Summarize(std::move(lag));
   report.frames_without_pose = report.frames_scheduled - report.poses_received;
-  report.drop_percent = report.frames_scheduled > 0 ? 100.0 * static_cast<double>(report.frames_without_pose) /
-                                                          static_cast<double>(report.frames_scheduled)
-                                                    : 0.0;
+  report.drop_percent = report.frames_scheduled > 0
+                            ? 100.0 * static_cast<double>(report.frames_without_pose) /
+                                  static_cast<double>(report.frames_scheduled)
+                            : 0.0;
   report.poses_per_s = static_cast<double>(report.poses_received) / options.duration_s;
   report.bytes_per_s = static_cast<double>(bytes) / options.duration_s;
   report.frames_per_s_scheduled = static_cast<double>(report.frames_scheduled) / options.duration_s;
   EvaluateRealTime(criteria, &report);
-  if (options.progress)
-    std::fprintf(stderr, "[loadtest] N=%d: %s\n", n, report.verdict.c_str());
+  if (options.progress) std::fprintf(stderr, "[loadtest] N=%d: %s\n", n, report.verdict.c_str());
   return report;
 }
 
-Result<int> FindMaxSessions(int cap, const std::function<Result<bool>(int)>& trial, std::vector<int>* tried) {
-  if (cap < 1) return InvalidArgumentError("find-max: the cap must be >= 1, got " + std::to_string(cap));
+Result<int> FindMaxSessions(int cap, const std::function<Result<bool>(int)>& trial,
+                            std::vector<int>* tried) {
+  if (cap < 1)
+    return InvalidArgumentError("find-max: the cap must be >= 1, got " + std::to_string(cap));
   int lo = 0;   // largest N known to hold
   int hi = -1;  // smallest N known to fail
   auto run = [&](int n) -> Result<bool> {
@@ -515,7 +537,8 @@ Result<int> FindMaxSessions(int cap, const std::function<Result<bool>(int)>& tri
   return lo;
 }
 
-Result<FindMaxReport> RunFindMax(const LoadTestOptions& options, std::shared_ptr<const LoadTestDataset> dataset,
+Result<FindMaxReport> RunFindMax(const LoadTestOptions& options,
+                                 std::shared_ptr<const LoadTestDataset> dataset,
                                  const RealTimeCriteria& criteria, int cap, double cooldown_s) {
   return RunFindMax(options, DatasetList{std::move(dataset)}, criteria, cap, cooldown_s);
 }
@@ -530,7 +553,8 @@ Result<FindMaxReport> RunFindMax(const LoadTestOptions& options, const DatasetLi
     Result<ServerStatusInfo> st = c->GetStatus(5.0);
     if (st.ok() && st->max_sessions > 0 && st->max_sessions < out.cap) {
       if (options.progress)
-        std::fprintf(stderr, "[loadtest] find-max: the server allows %d sessions; searching up to %d\n",
+        std::fprintf(stderr,
+                     "[loadtest] find-max: the server allows %d sessions; searching up to %d\n",
                      st->max_sessions, st->max_sessions);
       out.cap = st->max_sessions;
     }
@@ -538,7 +562,8 @@ Result<FindMaxReport> RunFindMax(const LoadTestOptions& options, const DatasetLi
   bool first = true;
   Result<int> best = FindMaxSessions(out.cap, [&](int n) -> Result<bool> {
     if (!first && cooldown_s > 0)
-      std::this_thread::sleep_for(std::chrono::microseconds(static_cast<int64_t>(cooldown_s * 1e6)));
+      std::this_thread::sleep_for(
+          std::chrono::microseconds(static_cast<int64_t>(cooldown_s * 1e6)));
     first = false;
     LoadTestOptions o = options;
     o.sessions = n;

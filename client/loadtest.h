@@ -97,8 +97,8 @@ struct DatasetOptions {
 };
 
 struct EncodedFrame {
-  int64_t t_ns = 0;  ///< camera clock
-  FrameData data;    ///< encoded once; the same bytes go to every session
+  int64_t t_ns = 0;        ///< camera clock
+  FrameData data;          ///< encoded once; the same bytes go to every session
   int64_t wire_bytes = 0;  ///< serialized ClientMessage size (protobuf bytes)
 };
 
@@ -109,10 +109,10 @@ struct LoadTestDataset {
   std::vector<ImuSample> imu;
   std::vector<EncodedFrame> frames;
   std::optional<InitialState> initial_state;
-  int64_t t0_ns = 0;        ///< first IMU stamp (imu clock): the schedule origin
-  int64_t span_ns = 0;      ///< last event - first IMU stamp
-  double frame_rate_hz = 0; ///< from the frame stamps
-  double imu_rate_hz = 0;   ///< from the IMU stamps
+  int64_t t0_ns = 0;                  ///< first IMU stamp (imu clock): the schedule origin
+  int64_t span_ns = 0;                ///< last event - first IMU stamp
+  double frame_rate_hz = 0;           ///< from the frame stamps
+  double imu_rate_hz = 0;             ///< from the IMU stamps
   int64_t imu_sample_wire_bytes = 0;  ///< protobuf bytes per IMU sample in a batch
 };
 
@@ -143,10 +143,10 @@ struct Schedule {
   /// before the later ones); a step without a frame holds imu_batch samples
   /// (the last one possibly fewer).
   std::vector<ScheduleStep> steps;
-  std::vector<int64_t> frame_offset_ns;  ///< per frame: its scheduled offset
+  std::vector<int64_t> frame_offset_ns;            ///< per frame: its scheduled offset
   std::unordered_map<int64_t, int> frame_of_t_ns;  ///< camera stamp -> frame index
-  int64_t frame_period_ns = 0;  ///< 1 / (frame rate * rate)
-  int64_t pass_period_ns = 0;   ///< last step + one frame period: the next pass starts there
+  int64_t frame_period_ns = 0;                     ///< 1 / (frame rate * rate)
+  int64_t pass_period_ns = 0;  ///< last step + one frame period: the next pass starts there
 };
 
 /// offset(t_imu) = (t_imu - t0) / rate, rounded to ns.
@@ -219,10 +219,10 @@ struct LoadTestOptions {
 /// GetStatus, matched by client_name), and of the whole server process.
 struct ServerCpu {
   int sessions_matched = 0;
-  double estimator_cpu_s = 0;     ///< sum of SessionStatus.cpu_seconds
-  int64_t frames_processed = 0;   ///< sum of SessionStatus.frames_processed
+  double estimator_cpu_s = 0;    ///< sum of SessionStatus.cpu_seconds
+  int64_t frames_processed = 0;  ///< sum of SessionStatus.frames_processed
   double estimator_ms_per_frame = 0;
-  double estimator_cores = 0;     ///< estimator_cpu_s / mean session age
+  double estimator_cores = 0;           ///< estimator_cpu_s / mean session age
   std::optional<double> process_cpu_s;  ///< --server-pid: utime + stime over the run
   std::optional<double> process_cores;
   std::optional<int> process_threads;
@@ -232,7 +232,7 @@ struct RunReport {
   int sessions = 0;
   double duration_s = 0;
   double rate = 1;
-  double wall_s = 0;  ///< clock start to the last session closed
+  double wall_s = 0;            ///< clock start to the last session closed
   int64_t sessions_opened = 0;  ///< including re-opens for later passes
   int64_t frames_scheduled = 0;
   int64_t frames_sent = 0;
@@ -243,7 +243,7 @@ struct RunReport {
   /// Server-reported drops: sum over sessions of the last PoseEstimate's (or
   /// SessionEnded's) frames_dropped.
   int64_t server_frames_dropped = 0;
-  double drop_percent = 0;  ///< frames_without_pose / frames_scheduled * 100
+  double drop_percent = 0;        ///< frames_without_pose / frames_scheduled * 100
   LatencySummary latency;         ///< scheduled send -> pose receipt (the criterion)
   LatencySummary server_latency;  ///< PoseEstimate.latency_ms (server receipt -> pose sent)
   LatencySummary send_lag;        ///< frame push completed - scheduled (client/transport lag)
@@ -254,7 +254,7 @@ struct RunReport {
   std::map<std::string, int64_t> errors;
   std::vector<std::string> error_messages;  ///< the first few, for the report
   ServerCpu server_cpu;
-  double client_cpu_s = 0;  ///< this process, user + system, over the run
+  double client_cpu_s = 0;                    ///< this process, user + system, over the run
   double loadavg_start = 0, loadavg_end = 0;  ///< /proc/loadavg (1 min)
   bool holds_real_time = false;
   std::string verdict;  ///< why it holds / fails ("p99 63.1 ms > 50 ms")
@@ -279,9 +279,9 @@ Result<RunReport> RunLoadTest(const LoadTestOptions& options,
 // ---------------------------------------------------------------------------
 
 struct FindMaxReport {
-  int max_sessions_holding = 0;  ///< largest N that held real time (0: none)
-  int cap = 0;                   ///< the search's upper bound
-  std::vector<RunReport> trials; ///< in the order they ran
+  int max_sessions_holding = 0;   ///< largest N that held real time (0: none)
+  int cap = 0;                    ///< the search's upper bound
+  std::vector<RunReport> trials;  ///< in the order they ran
 };
 
 /// The search alone over a trial function (returns whether N held), for

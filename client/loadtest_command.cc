@@ -47,7 +47,8 @@ int Run(LoadtestArgs& a) {
       o.rate = std::stod(a.rate, &pos);
       if (pos != a.rate.size()) throw std::invalid_argument(a.rate);
     } catch (const std::exception&) {
-      std::cerr << me << ": --rate must be 'realtime' or a positive factor, got '" << a.rate << "'\n";
+      std::cerr << me << ": --rate must be 'realtime' or a positive factor, got '" << a.rate
+                << "'\n";
       return 2;
     }
   }
@@ -122,12 +123,14 @@ int Run(LoadtestArgs& a) {
       return 1;
     }
     if (!a.quiet) {
-      std::fprintf(stderr, "[loadtest] dataset %s: %zu frames at %.1f Hz, %zu IMU samples at %.0f Hz, %.1f s%s\n",
-                   (*ds)->dir.c_str(), (*ds)->frames.size(), (*ds)->frame_rate_hz, (*ds)->imu.size(),
-                   (*ds)->imu_rate_hz, NsToSec((*ds)->span_ns),
-                   NsToSec((*ds)->span_ns) < o.duration_s * o.rate - 0.05
-                       ? " (shorter than the duration: replayed in passes, a new session per pass)"
-                       : "");
+      std::fprintf(
+          stderr,
+          "[loadtest] dataset %s: %zu frames at %.1f Hz, %zu IMU samples at %.0f Hz, %.1f s%s\n",
+          (*ds)->dir.c_str(), (*ds)->frames.size(), (*ds)->frame_rate_hz, (*ds)->imu.size(),
+          (*ds)->imu_rate_hz, NsToSec((*ds)->span_ns),
+          NsToSec((*ds)->span_ns) < o.duration_s * o.rate - 0.05
+              ? " (shorter than the duration: replayed in passes, a new session per pass)"
+              : "");
     }
     datasets.push_back(std::move(*ds));
   }
@@ -135,19 +138,22 @@ int Run(LoadtestArgs& a) {
   std::vector<lt::RunReport> runs;
   std::optional<lt::FindMaxReport> fm;
   if (a.find_max) {
-    Result<lt::FindMaxReport> r = lt::RunFindMax(o, datasets, a.criteria, a.find_max_cap, a.cooldown_s);
+    Result<lt::FindMaxReport> r =
+        lt::RunFindMax(o, datasets, a.criteria, a.find_max_cap, a.cooldown_s);
     if (!r.ok()) {
       std::cerr << me << ": " << r.status().ToString() << "\n";
       return 1;
     }
     runs = r->trials;
-    std::sort(runs.begin(), runs.end(),
-              [](const lt::RunReport& x, const lt::RunReport& y) { return x.sessions < y.sessions; });
+    std::sort(runs.begin(), runs.end(), [](const lt::RunReport& x, const lt::RunReport& y) {
+      return x.sessions < y.sessions;
+    });
     fm = std::move(*r);
   } else {
     for (size_t i = 0; i < a.sessions.size(); ++i) {
       if (i > 0 && a.cooldown_s > 0)
-        std::this_thread::sleep_for(std::chrono::microseconds(static_cast<int64_t>(a.cooldown_s * 1e6)));
+        std::this_thread::sleep_for(
+            std::chrono::microseconds(static_cast<int64_t>(a.cooldown_s * 1e6)));
       lt::LoadTestOptions oi = o;
       oi.sessions = a.sessions[i];
       Result<lt::RunReport> r = lt::RunLoadTest(oi, datasets, a.criteria);
@@ -162,7 +168,8 @@ int Run(LoadtestArgs& a) {
   if (fm) {
     std::cout << "\nfind-max: the largest N that holds real time is " << fm->max_sessions_holding
               << " (searched up to " << fm->cap << "; trials in order:";
-    for (const lt::RunReport& r : fm->trials) std::cout << " " << r.sessions << (r.holds_real_time ? "+" : "-");
+    for (const lt::RunReport& r : fm->trials)
+      std::cout << " " << r.sessions << (r.holds_real_time ? "+" : "-");
     std::cout << ")\n";
   }
   if (!a.json_path.empty()) {
@@ -188,25 +195,31 @@ void AddLoadtestCommand(CLI::App& app, int* exit_code) {
       "open-loop load test: N sessions stream a dataset at the sensor rate; frame->pose latency "
       "percentiles, throughput, drops, errors (--find-max: the largest N that holds real time)");
   cmd->footer(
-      "Latency is measured from each frame's SCHEDULED send time (open loop: messages go out on the "
-      "sensor clock whatever the responses) to the receipt of its pose, so a slow server cannot hide "
+      "Latency is measured from each frame's SCHEDULED send time (open loop: messages go out on "
+      "the "
+      "sensor clock whatever the responses) to the receipt of its pose, so a slow server cannot "
+      "hide "
       "behind a slowed-down client (coordinated omission).\n\n"
       "Holds real time: " +
       lt::RealTimeDefinition(args->criteria) +
       " (defaults shown; --max-p99-ms and --max-drop-percent change them.)\n\n"
-      "--find-max: N = 1, 2, 4, 8, ... until a run does not hold real time (or --find-max-cap / the "
+      "--find-max: N = 1, 2, 4, 8, ... until a run does not hold real time (or --find-max-cap / "
+      "the "
       "server's max_sessions), then bisection; prints the largest N that held.\n\n"
-      "Session i streams dataset i mod K of the K --dataset folders. Sessions start staggered over one "
+      "Session i streams dataset i mod K of the K --dataset folders. Sessions start staggered over "
+      "one "
       "frame period; a dataset shorter than the duration is replayed "
-      "with a new session per pass. Exit: 0 the test ran (see the table / JSON for the verdict), 1 it "
+      "with a new session per pass. Exit: 0 the test ran (see the table / JSON for the verdict), 1 "
+      "it "
       "could not run, 2 bad arguments.");
   cmd->add_option("--server", o.connect.address, "server address host:port")->required();
   cmd->add_option("--dataset", args->dirs,
                   "ASL dataset folder (holds mav0/); repeat it (or list several) to give session i "
                   "dataset i mod K")
       ->required();
-  cmd->add_option("--sessions", args->sessions,
-                  "concurrent sessions N; a list (1,2,4,8) runs one test per N, in order, --cooldown apart")
+  cmd->add_option(
+         "--sessions", args->sessions,
+         "concurrent sessions N; a list (1,2,4,8) runs one test per N, in order, --cooldown apart")
       ->delimiter(',')
       ->capture_default_str();
   cmd->add_option("--duration", o.duration_s, "seconds of schedule per run")->capture_default_str();
@@ -216,28 +229,34 @@ void AddLoadtestCommand(CLI::App& app, int* exit_code) {
   cmd->add_flag("--find-max", args->find_max, "search the largest N that holds real time");
   cmd->add_option("--find-max-cap", args->find_max_cap, "upper bound of the --find-max search")
       ->capture_default_str();
-  cmd->add_option("--cooldown", args->cooldown_s, "seconds between runs (--find-max trials, --sessions lists)")
+  cmd->add_option("--cooldown", args->cooldown_s,
+                  "seconds between runs (--find-max trials, --sessions lists)")
       ->capture_default_str();
-  cmd->add_option("--max-p99-ms", args->criteria.max_p99_ms, "real time: p99 frame->pose latency bound, ms")
+  cmd->add_option("--max-p99-ms", args->criteria.max_p99_ms,
+                  "real time: p99 frame->pose latency bound, ms")
       ->capture_default_str();
   cmd->add_option("--max-drop-percent", args->criteria.max_drop_percent,
                   "real time: frames without a pose, percent of the frames scheduled")
       ->capture_default_str();
-  cmd->add_option("--encoding", args->encoding, "frames on the wire: jpeg | raw")->capture_default_str();
+  cmd->add_option("--encoding", args->encoding, "frames on the wire: jpeg | raw")
+      ->capture_default_str();
   cmd->add_option("--jpeg-quality", d.jpeg_quality, "JPEG quality [1, 100]")->capture_default_str();
   cmd->add_flag("--gray", d.gray, "convert frames to grey before encoding (default: as stored)");
-  cmd->add_option("--calib", d.camchain,
-                  "Kalibr camchain YAML for every dataset (default: <dataset>/kalibr_imucam_chain.yaml)");
+  cmd->add_option(
+      "--calib", d.camchain,
+      "Kalibr camchain YAML for every dataset (default: <dataset>/kalibr_imucam_chain.yaml)");
   cmd->add_option("--imu-calib", d.imu_yaml,
                   "Kalibr IMU YAML for every dataset (default: <dataset>/kalibr_imu_chain.yaml)");
   cmd->add_option("--init", d.init,
-                  "gt: the ground-truth state at the first frame (as `stream --init gt`); static: from the IMU")
+                  "gt: the ground-truth state at the first frame (as `stream --init gt`); static: "
+                  "from the IMU")
       ->capture_default_str();
   cmd->add_option("--preset", o.preset, "estimator preset on the server (default: the server's)");
   cmd->add_option("--map", o.map_id,
                   "map id: every session is a map session (use a preset with a map: section, e.g. "
                   "ar_table_map); default: VIO only");
-  cmd->add_flag("--lossless", o.lossless, "ask for lossless sessions (backpressure instead of drops)");
+  cmd->add_flag("--lossless", o.lossless,
+                "ask for lossless sessions (backpressure instead of drops)");
   cmd->add_option("--imu-batch", o.imu_batch, "IMU samples per message")->capture_default_str();
   cmd->add_option("--drain-timeout", o.drain_timeout_s,
                   "seconds a session waits for its last poses after the schedule")
@@ -246,9 +265,12 @@ void AddLoadtestCommand(CLI::App& app, int* exit_code) {
                   "pid of a local nerfvins-server: report its process CPU (/proc/<pid>/stat)");
   cmd->add_option("--token", o.connect.token, "bearer token");
   cmd->add_flag("--tls", o.connect.tls, "use TLS (system roots unless --tls-roots)");
-  cmd->add_option("--tls-roots", args->tls_roots_file, "PEM file of the roots to trust (implies --tls)");
-  cmd->add_option("--tls-server-name", o.connect.tls_server_name, "name to verify in the server certificate");
-  cmd->add_option("--connect-timeout", o.connect.connect_timeout_s, "seconds to wait for the server")
+  cmd->add_option("--tls-roots", args->tls_roots_file,
+                  "PEM file of the roots to trust (implies --tls)");
+  cmd->add_option("--tls-server-name", o.connect.tls_server_name,
+                  "name to verify in the server certificate");
+  cmd->add_option("--connect-timeout", o.connect.connect_timeout_s,
+                  "seconds to wait for the server")
       ->capture_default_str();
   cmd->add_flag("--quiet", args->quiet, "no progress lines on stderr");
   cmd->callback([args, exit_code] { *exit_code = Run(*args); });

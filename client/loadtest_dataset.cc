@@ -1,14 +1,14 @@
 // LoadDataset: reads an ASL folder + Kalibr calibration and encodes every
 // frame once for the load test (client/loadtest.h).
+#include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <limits>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
-#include <algorithm>
-#include <chrono>
-#include <limits>
 
 #include "client/loadtest.h"
 #include "nerfvins/v1/localization.pb.h"
@@ -31,7 +31,8 @@ Result<WireEncoding> ParseWireEncoding(const std::string& name) {
 Status DatasetOptions::Validate() const {
   if (dir.empty()) return InvalidArgumentError("--dataset is empty");
   if (jpeg_quality < 1 || jpeg_quality > 100)
-    return InvalidArgumentError("--jpeg-quality must be in [1, 100], got " + std::to_string(jpeg_quality));
+    return InvalidArgumentError("--jpeg-quality must be in [1, 100], got " +
+                                std::to_string(jpeg_quality));
   if (!std::isfinite(max_duration_s))
     return InvalidArgumentError("the dataset crop duration must be finite");
   if (init != "gt" && init != "static")
@@ -62,11 +63,13 @@ std::string DefaultPath(const std::string& given, const std::string& dir, const 
 
 }  // namespace
 
-Result<std::shared_ptr<const LoadTestDataset>> LoadDataset(const DatasetOptions& options, bool progress) {
+Result<std::shared_ptr<const LoadTestDataset>> LoadDataset(const DatasetOptions& options,
+                                                           bool progress) {
   NV_RETURN_IF_ERROR(options.Validate());
   auto ds = std::make_shared<LoadTestDataset>();
   ds->dir = options.dir;
-  const std::string camchain = DefaultPath(options.camchain, options.dir, "kalibr_imucam_chain.yaml");
+  const std::string camchain =
+      DefaultPath(options.camchain, options.dir, "kalibr_imucam_chain.yaml");
   const std::string imu_yaml = DefaultPath(options.imu_yaml, options.dir, "kalibr_imu_chain.yaml");
   {
     Result<CameraCalibration> c = ReadKalibrCamchain(camchain, options.camera);
@@ -80,8 +83,10 @@ Result<std::shared_ptr<const LoadTestDataset>> LoadDataset(const DatasetOptions&
   ro.read_groundtruth = options.init == "gt";
   Result<AslDataset> asl = ReadAslDataset(options.dir, ro);
   if (!asl.ok()) return asl.status().WithContext("--dataset");
-  if (asl->imu.size() < 2) return InvalidArgumentError("--dataset " + options.dir + ": fewer than 2 IMU samples");
-  if (asl->cam0.empty()) return InvalidArgumentError("--dataset " + options.dir + ": no cam0 frames");
+  if (asl->imu.size() < 2)
+    return InvalidArgumentError("--dataset " + options.dir + ": fewer than 2 IMU samples");
+  if (asl->cam0.empty())
+    return InvalidArgumentError("--dataset " + options.dir + ": no cam0 frames");
 
   const int64_t offset_ns = SecToNs(ds->camera.time_offset_s);
   ds->t0_ns = asl->imu.front().t_ns;
@@ -102,7 +107,8 @@ Result<std::shared_ptr<const LoadTestDataset>> LoadDataset(const DatasetOptions&
     if (t_imu > ds->t0_ns && t_imu <= t_last_imu && t_imu < t_end_limit) keep.push_back(&r);
   }
   if (keep.empty())
-    return InvalidArgumentError("--dataset " + options.dir + ": no cam0 frame inside the IMU time range");
+    return InvalidArgumentError("--dataset " + options.dir +
+                                ": no cam0 frame inside the IMU time range");
 
   // --init gt: the ground-truth state at the imu time of the first frame (the
   // first ground-truth sample at or after it), as `nerfvins-client stream
@@ -116,7 +122,8 @@ Result<std::shared_ptr<const LoadTestDataset>> LoadDataset(const DatasetOptions&
                                [](const GroundTruthState& g, int64_t t) { return g.t_ns < t; });
     if (it == asl->groundtruth.end())
       return NotFoundError("--init gt: the ground truth of " + options.dir +
-                           " ends before the first frame (imu time " + std::to_string(t_first) + " ns)");
+                           " ends before the first frame (imu time " + std::to_string(t_first) +
+                           " ns)");
     InitialState init;
     init.t_ns = it->t_ns;
     init.T_world_imu = it->T_world_imu;
@@ -143,19 +150,21 @@ Result<std::shared_ptr<const LoadTestDataset>> LoadDataset(const DatasetOptions&
     try {
       img = cv::imread(r.path, options.gray ? cv::IMREAD_GRAYSCALE : cv::IMREAD_UNCHANGED);
     } catch (const cv::Exception& e) {
-      return InvalidArgumentError("cam0 frame " + std::to_string(r.t_ns) + ": cannot read " + r.path + ": " +
-                                  e.what());
+      return InvalidArgumentError("cam0 frame " + std::to_string(r.t_ns) + ": cannot read " +
+                                  r.path + ": " + e.what());
     }
-    if (img.empty()) return NotFoundError("cam0 frame " + std::to_string(r.t_ns) + ": cannot read " + r.path);
+    if (img.empty())
+      return NotFoundError("cam0 frame " + std::to_string(r.t_ns) + ": cannot read " + r.path);
     if (img.depth() != CV_8U)
       return InvalidArgumentError("cam0 frame " + r.path + ": only 8-bit images are supported");
     if (img.channels() == 4) cv::cvtColor(img, img, cv::COLOR_BGRA2BGR);
     if (img.channels() != 1 && img.channels() != 3)
-      return InvalidArgumentError("cam0 frame " + r.path + ": " + std::to_string(img.channels()) + " channels");
+      return InvalidArgumentError("cam0 frame " + r.path + ": " + std::to_string(img.channels()) +
+                                  " channels");
     if (img.cols != ds->camera.camera.width() || img.rows != ds->camera.camera.height())
       return InvalidArgumentError("cam0 frame " + r.path + " is " + std::to_string(img.cols) + "x" +
-                                  std::to_string(img.rows) + " but the calibration " + camchain + " says " +
-                                  std::to_string(ds->camera.camera.width()) + "x" +
+                                  std::to_string(img.rows) + " but the calibration " + camchain +
+                                  " says " + std::to_string(ds->camera.camera.width()) + "x" +
                                   std::to_string(ds->camera.camera.height()));
     EncodedFrame f;
     f.t_ns = r.t_ns;
@@ -180,7 +189,7 @@ Result<std::shared_ptr<const LoadTestDataset>> LoadDataset(const DatasetOptions&
     pf->set_t_ns(f.t_ns);
     pf->set_encoding(f.data.encoding == FrameEncoding::kJpeg    ? pb::Frame::JPEG
                      : f.data.encoding == FrameEncoding::kMono8 ? pb::Frame::MONO8
-                                                                 : pb::Frame::RGB8);
+                                                                : pb::Frame::RGB8);
     pf->set_width(f.data.width);
     pf->set_height(f.data.height);
     pf->set_data(f.data.data);

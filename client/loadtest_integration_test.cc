@@ -38,8 +38,10 @@ service::ServerOptions TestOptions() {
 }
 
 Result<InProcessServer> StartServer(const service::ServerOptions& options) {
-  NV_ASSIGN_OR_RETURN(std::shared_ptr<const service::ServerResources> res, service::PrepareServerResources(options));
-  NV_ASSIGN_OR_RETURN(std::unique_ptr<service::LocalizationServer> srv, service::LocalizationServer::Start(res));
+  NV_ASSIGN_OR_RETURN(std::shared_ptr<const service::ServerResources> res,
+                      service::PrepareServerResources(options));
+  NV_ASSIGN_OR_RETURN(std::unique_ptr<service::LocalizationServer> srv,
+                      service::LocalizationServer::Start(res));
   InProcessServer s;
   s.address = "127.0.0.1:" + std::to_string(srv->port());
   s.server = std::move(srv);
@@ -153,7 +155,8 @@ TEST_F(LoadtestIntegrationTest, SessionIStreamsDatasetIModK) {
   const Schedule s30 = BuildSchedule(**dataset_, o.imu_batch, 1.0);
   const Schedule s15 = BuildSchedule(**dataset15_, o.imu_batch, 1.0);
   const int64_t d_ns = 1'000'000'000;
-  const int64_t expected = FramesDue(s30, 0, 3, d_ns) + FramesDue(s15, 1, 3, d_ns) + FramesDue(s30, 2, 3, d_ns);
+  const int64_t expected =
+      FramesDue(s30, 0, 3, d_ns) + FramesDue(s15, 1, 3, d_ns) + FramesDue(s30, 2, 3, d_ns);
   EXPECT_EQ(r->frames_scheduled, expected);
   // (All three on the 30 Hz dataset would schedule about 15 frames more.)
   EXPECT_GE(FramesDue(s30, 1, 3, d_ns) - FramesDue(s15, 1, 3, d_ns), 10);
@@ -174,7 +177,8 @@ TEST_F(LoadtestIntegrationTest, SessionIStreamsDatasetIModK) {
   EXPECT_EQ(none.status().code(), StatusCode::kInvalidArgument);
   Result<RunReport> null_entry = RunLoadTest(o, DatasetList{*dataset_, nullptr}, c);
   ASSERT_FALSE(null_entry.ok());
-  EXPECT_NE(null_entry.status().message().find("dataset 1"), std::string::npos) << null_entry.status().ToString();
+  EXPECT_NE(null_entry.status().message().find("dataset 1"), std::string::npos)
+      << null_entry.status().ToString();
 }
 
 // The subcommand as nerfvins-client registers it: a --sessions list runs one
@@ -184,9 +188,10 @@ TEST_F(LoadtestIntegrationTest, CommandRunsASessionListOverSeveralDatasets) {
   CLI::App app{"test"};
   int exit_code = -1;
   AddLoadtestCommand(app, &exit_code);
-  std::vector<std::string> args = {"loadtest", "--server", server_.address, "--dataset", *dir_, *dir15_,
-                                   "--sessions", "1,2", "--duration", "0.5", "--cooldown", "0",
-                                   "--json", json, "--quiet"};
+  std::vector<std::string> args = {"loadtest",   "--server", server_.address, "--dataset",
+                                   *dir_,        *dir15_,    "--sessions",    "1,2",
+                                   "--duration", "0.5",      "--cooldown",    "0",
+                                   "--json",     json,       "--quiet"};
   std::reverse(args.begin(), args.end());  // CLI11 parses a reversed vector
   ASSERT_NO_THROW(app.parse(args));
   EXPECT_EQ(exit_code, 0);
@@ -205,8 +210,8 @@ TEST_F(LoadtestIntegrationTest, CommandRunsASessionListOverSeveralDatasets) {
   CLI::App bad{"test"};
   int bad_code = -1;
   AddLoadtestCommand(bad, &bad_code);
-  std::vector<std::string> bad_args = {"loadtest", "--server", server_.address, "--dataset", *dir_,
-                                       "--sessions", "2,0", "--quiet"};
+  std::vector<std::string> bad_args = {"loadtest", "--server",   server_.address, "--dataset",
+                                       *dir_,      "--sessions", "2,0",           "--quiet"};
   std::reverse(bad_args.begin(), bad_args.end());
   ASSERT_NO_THROW(bad.parse(bad_args));
   EXPECT_EQ(bad_code, 2);
@@ -278,7 +283,8 @@ TEST_F(LoadtestIntegrationTest, SessionsAboveTheServerCapAreResourceExhausted) {
   ASSERT_EQ(fm->trials.size(), 1u);
   EXPECT_EQ(fm->trials[0].sessions, 1);
   EXPECT_EQ(fm->max_sessions_holding, fm->trials[0].holds_real_time ? 1 : 0);
-  const nlohmann::json j = nlohmann::json::parse(ToJson(fm->trials, c, Options(1, 0.5), **dataset_, *fm));
+  const nlohmann::json j =
+      nlohmann::json::parse(ToJson(fm->trials, c, Options(1, 0.5), **dataset_, *fm));
   EXPECT_EQ(j["find_max"]["cap"], 1);
 }
 

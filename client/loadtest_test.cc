@@ -142,12 +142,14 @@ TEST(LoadtestFindMaxTest, FindsTheThresholdForEveryThreshold) {
 
 TEST(LoadtestFindMaxTest, DoublesThenBisects) {
   std::vector<int> tried;
-  Result<int> r = FindMaxSessions(64, [](int n) -> Result<bool> { return n <= 5; }, &tried);
+  Result<int> r = FindMaxSessions(
+      64, [](int n) -> Result<bool> { return n <= 5; }, &tried);
   ASSERT_TRUE(r.ok());
   EXPECT_EQ(*r, 5);
   EXPECT_EQ(tried, (std::vector<int>{1, 2, 4, 8, 6, 5}));
   tried.clear();
-  r = FindMaxSessions(64, [](int) -> Result<bool> { return false; }, &tried);
+  r = FindMaxSessions(
+      64, [](int) -> Result<bool> { return false; }, &tried);
   ASSERT_TRUE(r.ok());
   EXPECT_EQ(*r, 0);
   EXPECT_EQ(tried, (std::vector<int>{1}));
@@ -187,7 +189,8 @@ LoadTestDataset MakeDataset(double imu_hz, double cam_hz, double seconds, double
   return ds;
 }
 
-void CheckScheduleInvariants(const LoadTestDataset& ds, const Schedule& s, int imu_batch, double rate) {
+void CheckScheduleInvariants(const LoadTestDataset& ds, const Schedule& s, int imu_batch,
+                             double rate) {
   const int64_t offset_ns = SecToNs(ds.camera.time_offset_s);
   int next_imu = 0;
   int next_frame = 0;
@@ -287,13 +290,15 @@ TEST_F(LoadtestDatasetTest, LoadsJpegAndRaw) {
   o.dir = dir_;
   Result<std::shared_ptr<const LoadTestDataset>> jpeg = LoadDataset(o, false);
   ASSERT_TRUE(jpeg.ok()) << jpeg.status().ToString();
-  const service::testing::SyntheticStream truth = service::testing::MakeSyntheticStream(stream_options_);
+  const service::testing::SyntheticStream truth =
+      service::testing::MakeSyntheticStream(stream_options_);
   ASSERT_EQ((*jpeg)->frames.size(), truth.frame_t_ns.size());
   EXPECT_EQ((*jpeg)->imu.size(), truth.imu.size());
   EXPECT_NEAR((*jpeg)->frame_rate_hz, 30.0, 0.1);
   EXPECT_NEAR((*jpeg)->imu_rate_hz, 400.0, 0.5);
   EXPECT_EQ((*jpeg)->frames[0].data.encoding, FrameEncoding::kJpeg);
-  EXPECT_GT((*jpeg)->frames[0].wire_bytes, static_cast<int64_t>((*jpeg)->frames[0].data.data.size()));
+  EXPECT_GT((*jpeg)->frames[0].wire_bytes,
+            static_cast<int64_t>((*jpeg)->frames[0].data.data.size()));
   EXPECT_GT((*jpeg)->imu_sample_wire_bytes, 0);
   // --init gt: the first ground-truth sample (here at every IMU stamp, 2.5 ms
   // apart) at or after the first frame's imu time.
@@ -333,14 +338,16 @@ TEST_F(LoadtestDatasetTest, ErrorsNameTheFile) {
   // A frame whose size disagrees with the calibration.
   o.dir = dir_;
   CameraCalibration wrong = service::testing::MakeSyntheticStream(stream_options_).calibration;
-  wrong.camera = *Camera::Create(200, 100, 100, 100, 99.5, 49.5, DistortionModel::kNone, Vec4::Zero());
+  wrong.camera =
+      *Camera::Create(200, 100, 100, 100, 99.5, 49.5, DistortionModel::kNone, Vec4::Zero());
   const std::string cc = dir_ + "/wrong_camchain.yaml";
   ASSERT_TRUE(WriteKalibrCamchain(cc, wrong).ok());
   o.camchain = cc;
   ds = LoadDataset(o, false);
   ASSERT_FALSE(ds.ok());
   EXPECT_NE(ds.status().message().find("160x120"), std::string::npos) << ds.status().message();
-  EXPECT_NE(ds.status().message().find("wrong_camchain.yaml"), std::string::npos) << ds.status().message();
+  EXPECT_NE(ds.status().message().find("wrong_camchain.yaml"), std::string::npos)
+      << ds.status().message();
 
   // --init gt without ground truth.
   o.camchain.clear();
@@ -348,7 +355,8 @@ TEST_F(LoadtestDatasetTest, ErrorsNameTheFile) {
   ds = LoadDataset(o, false);
   ASSERT_FALSE(ds.ok());
   EXPECT_EQ(ds.status().code(), StatusCode::kNotFound);
-  EXPECT_NE(ds.status().message().find("--init static"), std::string::npos) << ds.status().message();
+  EXPECT_NE(ds.status().message().find("--init static"), std::string::npos)
+      << ds.status().message();
 }
 
 TEST(LoadtestJsonTest, RoundTripsAndWritesNullForNaN) {
@@ -372,7 +380,8 @@ TEST(LoadtestJsonTest, RoundTripsAndWritesNullForNaN) {
   EXPECT_EQ(j["runs"][0]["holds_real_time"], false);
   EXPECT_EQ(j["find_max"]["max_sessions_holding_real_time"], 4);
   EXPECT_EQ(j["criteria"]["max_p99_ms"], 50.0);
-  EXPECT_NE(j["definition"]["holds_real_time"].get<std::string>().find("<= 50 ms"), std::string::npos);
+  EXPECT_NE(j["definition"]["holds_real_time"].get<std::string>().find("<= 50 ms"),
+            std::string::npos);
   const std::string table = FormatTable({r}, c);
   EXPECT_NE(table.find("p99ms"), std::string::npos);
   EXPECT_NE(table.find("UNAUTHENTICATED: 2"), std::string::npos) << table;

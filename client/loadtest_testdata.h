@@ -13,6 +13,7 @@
 namespace nerfvins::client::loadtest {
 
 /// Writes the stream of `options` under `dir` (created). PNG frames.
-Status WriteSyntheticAslDataset(const std::string& dir, const service::testing::SyntheticStreamOptions& options);
+Status WriteSyntheticAslDataset(const std::string& dir,
+                                const service::testing::SyntheticStreamOptions& options);
 
 }  // namespace nerfvins::client::loadtest

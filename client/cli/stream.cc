@@ -314,7 +314,8 @@ Result<StreamSummary> RunStream(const StreamOptions& o, std::ostream& log) {
     summary.mean_map_matches =
         static_cast<double>(sum_map_matches) / static_cast<double>(summary.poses_with_map_matches);
     const double span_s = poses.size() > 1 ? NsToSec(poses.back().t_ns - poses.front().t_ns) : 0.0;
-    if (span_s > 0) summary.map_update_rate_hz = static_cast<double>(summary.poses_with_map_matches) / span_s;
+    if (span_s > 0)
+      summary.map_update_rate_hz = static_cast<double>(summary.poses_with_map_matches) / span_s;
   }
   summary.seconds =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();

@@ -28,8 +28,10 @@ namespace fs = std::filesystem;
 
 const std::string& SceneDir() {
   static const std::string dir = [] {
-    if (const char* env = std::getenv("NERFVINS_BENCH_SCENE_DIR"); env && *env) return std::string(env);
-    const fs::path d = fs::temp_directory_path() / ("nerfvins_bench_scene_" + std::to_string(getpid()));
+    if (const char* env = std::getenv("NERFVINS_BENCH_SCENE_DIR"); env && *env)
+      return std::string(env);
+    const fs::path d =
+        fs::temp_directory_path() / ("nerfvins_bench_scene_" + std::to_string(getpid()));
     const Status s = mesh::test_scene::WriteScene(d.string(), mesh::test_scene::ArTableLikeScene());
     if (!s.ok()) {
       std::cerr << "cannot write the benchmark scene: " << s.ToString() << "\n";
@@ -37,7 +39,8 @@ const std::string& SceneDir() {
     }
     std::atexit([] {
       std::error_code ec;
-      fs::remove_all(fs::temp_directory_path() / ("nerfvins_bench_scene_" + std::to_string(getpid())), ec);
+      fs::remove_all(
+          fs::temp_directory_path() / ("nerfvins_bench_scene_" + std::to_string(getpid())), ec);
     });
     return d.string();
   }();
@@ -107,7 +110,13 @@ void BM_RenderMesh424x240(benchmark::State& state) {
   state.counters["p90_ms"] = ms.empty() ? 0.0 : ms[ms.size() * 9 / 10];
   state.counters["first_frame_ms"] = first_ms;
 }
-BENCHMARK(BM_RenderMesh424x240)->Arg(1)->Arg(2)->ArgName("threads")->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(2.0);
+BENCHMARK(BM_RenderMesh424x240)
+    ->Arg(1)
+    ->Arg(2)
+    ->ArgName("threads")
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->MinTime(2.0);
 
 }  // namespace
 }  // namespace nerfvins

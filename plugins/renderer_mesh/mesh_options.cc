@@ -44,26 +44,31 @@ Status ApplyOptionsYaml(const std::string& yaml, MeshRendererOptions* options,
       const YAML::Node& v = kv.second;
       auto bad = [&](const std::string& what) {
         return InvalidArgumentError("mesh renderer config: " + key + ": " + what + ", got '" +
-                                    (v.IsScalar() ? v.Scalar() : std::string("(not a scalar)")) + "'");
+                                    (v.IsScalar() ? v.Scalar() : std::string("(not a scalar)")) +
+                                    "'");
       };
       if (key == "threads") {
-        if (!v.IsScalar() || !YAML::convert<int>::decode(v, o.threads)) return bad("must be an integer");
+        if (!v.IsScalar() || !YAML::convert<int>::decode(v, o.threads))
+          return bad("must be an integer");
       } else if (key == "scene_dir") {
         if (!v.IsScalar()) return bad("must be a folder path");
         o.scene_dir = v.Scalar();
         has_scene = true;
       } else if (key == "near_m") {
-        if (!v.IsScalar() || !YAML::convert<double>::decode(v, o.near_m)) return bad("must be a number");
+        if (!v.IsScalar() || !YAML::convert<double>::decode(v, o.near_m))
+          return bad("must be a number");
       } else if (key == "texture_filter") {
         if (!v.IsScalar()) return bad("must be trilinear, bilinear or nearest");
         Result<TextureFilter> f = ParseTextureFilter(v.Scalar());
         if (!f.ok()) return bad("must be trilinear, bilinear or nearest");
         o.texture_filter = *f;
       } else if (key == "lod_bias") {
-        if (!v.IsScalar() || !YAML::convert<double>::decode(v, o.lod_bias)) return bad("must be a number");
+        if (!v.IsScalar() || !YAML::convert<double>::decode(v, o.lod_bias))
+          return bad("must be a number");
       } else {
-        return InvalidArgumentError("mesh renderer config: unknown key '" + key +
-                                    "' (allowed: threads, scene_dir, near_m, texture_filter, lod_bias)");
+        return InvalidArgumentError(
+            "mesh renderer config: unknown key '" + key +
+            "' (allowed: threads, scene_dir, near_m, texture_filter, lod_bias)");
       }
     }
   } catch (const YAML::Exception& e) {

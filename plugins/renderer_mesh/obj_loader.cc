@@ -65,7 +65,8 @@ Result<ObjMesh> ParseObj(std::string_view text, const std::string& name) {
     std::string_view line = text.substr(pos, end - pos);
     pos = end + 1;
     ++line_no;
-    if (const size_t hash = line.find('#'); hash != std::string_view::npos) line = line.substr(0, hash);
+    if (const size_t hash = line.find('#'); hash != std::string_view::npos)
+      line = line.substr(0, hash);
     Tokenize(line, &tok);
     if (tok.empty()) {
       if (end == text.size()) break;
@@ -100,13 +101,15 @@ Result<ObjMesh> ParseObj(std::string_view text, const std::string& name) {
         std::string_view svt;
         if (s1 != std::string_view::npos) {
           const size_t s2 = c.find('/', s1 + 1);
-          svt = c.substr(s1 + 1, s2 == std::string_view::npos ? std::string_view::npos : s2 - s1 - 1);
+          svt =
+              c.substr(s1 + 1, s2 == std::string_view::npos ? std::string_view::npos : s2 - s1 - 1);
           if (s2 != std::string_view::npos && c.find('/', s2 + 1) != std::string_view::npos)
             return err("bad face corner '" + std::string(c) + "'");
         }
         long iv = 0;
         int v = 0;
-        if (!ParseInt(sv, &iv)) return err("bad vertex index in face corner '" + std::string(c) + "'");
+        if (!ParseInt(sv, &iv))
+          return err("bad vertex index in face corner '" + std::string(c) + "'");
         if (!ResolveIndex(iv, mesh.positions.size(), &v))
           return err("vertex index " + std::to_string(iv) + " out of range (" +
                      std::to_string(mesh.positions.size()) + " vertices so far)");

@@ -14,7 +14,7 @@ TEST(ObjLoader, ParsesCornerFormatsNegativeIndicesAndPolygons) {
       "vn 0 0 1\n"
       "f 1/1 2/2 3/3\n"
       "f -4/-4/1 -2/-2/1 -1/-1/1   # negative = relative\n"
-      "f 1 2 3 4\n"          // quad without texcoords -> 2 triangles
+      "f 1 2 3 4\n"           // quad without texcoords -> 2 triangles
       "f 1//1 2//1 3//1\r\n"  // v//vn, CRLF
       "v +2.5e-1 -1E2 3\n";
   Result<ObjMesh> m = ParseObj(text, "t.obj");

@@ -83,7 +83,8 @@ nv_status Create(const char* config_yaml, void** out_handle) {
 void Destroy(void* handle) { sdk::Destroy(handle); }
 
 nv_status Configure(void* handle, const char* config_yaml) {
-  return sdk::Call<MeshRenderer>(handle, [&](MeshRenderer& self) { ApplyConfig(self, config_yaml); });
+  return sdk::Call<MeshRenderer>(handle,
+                                 [&](MeshRenderer& self) { ApplyConfig(self, config_yaml); });
 }
 
 nv_status LoadMap(void* handle, const char* map_dir) {
@@ -143,8 +144,9 @@ nv_status BuildMap(const nv_build_request* request, const char** out_metrics_yam
     if (map_dir.empty()) sdk::Fail(NV_ERR_INVALID_ARGUMENT, "request->map_dir is empty");
     MeshRendererOptions o;
     bool scene_given = false;
-    ThrowIfError(ApplyOptionsYaml(request->config_yaml ? request->config_yaml : "", &o, &scene_given)
-                     .WithContext("build_map"));
+    ThrowIfError(
+        ApplyOptionsYaml(request->config_yaml ? request->config_yaml : "", &o, &scene_given)
+            .WithContext("build_map"));
     std::string source;
     if (scene_given && !o.scene_dir.empty()) {
       source = o.scene_dir;
@@ -166,27 +168,33 @@ nv_status BuildMap(const nv_build_request* request, const char** out_metrics_yam
 
     const fs::path dest = fs::path(map_dir) / "scene";
     fs::create_directories(map_dir, ec);
-    if (ec) sdk::Fail(NV_ERR_INTERNAL, "build_map: cannot create '" + map_dir + "': " + ec.message());
+    if (ec)
+      sdk::Fail(NV_ERR_INTERNAL, "build_map: cannot create '" + map_dir + "': " + ec.message());
     std::vector<fs::path> files;
     uintmax_t total_bytes = 0;
     const bool same = fs::exists(dest, ec) && fs::equivalent(dest, source, ec);
     if (!same) {
       fs::remove_all(dest, ec);
-      if (ec) sdk::Fail(NV_ERR_INTERNAL, "build_map: cannot replace '" + dest.string() + "': " + ec.message());
+      if (ec)
+        sdk::Fail(NV_ERR_INTERNAL,
+                  "build_map: cannot replace '" + dest.string() + "': " + ec.message());
       for (fs::recursive_directory_iterator it(source, ec), end; !ec && it != end; it.increment(ec))
         if (it->is_regular_file()) {
           files.push_back(fs::relative(it->path(), source));
           total_bytes += it->file_size();
         }
-      if (ec) sdk::Fail(NV_ERR_INTERNAL, "build_map: cannot list '" + source + "': " + ec.message());
+      if (ec)
+        sdk::Fail(NV_ERR_INTERNAL, "build_map: cannot list '" + source + "': " + ec.message());
       uintmax_t done = 0;
       for (size_t i = 0; i < files.size(); ++i) {
         const fs::path to = dest / files[i];
         fs::create_directories(to.parent_path(), ec);
-        if (!ec) fs::copy_file(fs::path(source) / files[i], to, fs::copy_options::overwrite_existing, ec);
+        if (!ec)
+          fs::copy_file(fs::path(source) / files[i], to, fs::copy_options::overwrite_existing, ec);
         if (ec)
-          sdk::Fail(NV_ERR_INTERNAL, "build_map: cannot copy '" + (fs::path(source) / files[i]).string() +
-                                         "' to '" + to.string() + "': " + ec.message());
+          sdk::Fail(NV_ERR_INTERNAL, "build_map: cannot copy '" +
+                                         (fs::path(source) / files[i]).string() + "' to '" +
+                                         to.string() + "': " + ec.message());
         done += fs::file_size(to, ec);
         progress.ReportOrThrow(total_bytes ? static_cast<double>(done) / total_bytes : 1.0,
                                "copied " + files[i].string());
@@ -214,7 +222,7 @@ nv_status BuildMap(const nv_build_request* request, const char** out_metrics_yam
 
 const char* LastError(void* handle) { return sdk::LastError(handle); }
 
-const nv_renderer_vtable_v1 kVtable = {Create, Destroy, Configure, LoadMap,
+const nv_renderer_vtable_v1 kVtable = {Create, Destroy,  Configure, LoadMap,
                                        Render, BuildMap, LastError};
 
 }  // namespace

@@ -73,8 +73,8 @@ namespace {
 /// equal the scalar function bit for bit.
 inline __m128 FastLog2Sse(__m128 x) {
   const __m128i bits = _mm_castps_si128(x);
-  const __m128 e = _mm_cvtepi32_ps(
-      _mm_sub_epi32(_mm_and_si128(_mm_srli_epi32(bits, 23), _mm_set1_epi32(0xFF)), _mm_set1_epi32(127)));
+  const __m128 e = _mm_cvtepi32_ps(_mm_sub_epi32(
+      _mm_and_si128(_mm_srli_epi32(bits, 23), _mm_set1_epi32(0xFF)), _mm_set1_epi32(127)));
   const __m128 m = _mm_castsi128_ps(
       _mm_or_si128(_mm_and_si128(bits, _mm_set1_epi32(0x007FFFFF)), _mm_set1_epi32(0x3F800000)));
   const __m128 t = _mm_sub_ps(m, _mm_set1_ps(1.0f));
@@ -118,12 +118,12 @@ struct Rasterizer::CameraRays {
 };
 
 struct Rasterizer::SetupTri {
-  float c[9];   // c_0, c_1, c_2
-  float n[3];   // c_0 + c_1 + c_2
-  float D;      // P_0 . c_0 (> 0 after orientation)
+  float c[9];  // c_0, c_1, c_2
+  float n[3];  // c_0 + c_1 + c_2
+  float D;     // P_0 . c_0 (> 0 after orientation)
   float inv_D;
-  float au[3];  // sum_i u_i c_i: texture u = (au . d) / (n . d)
-  float av[3];  // sum_i v_i c_i
+  float au[3];               // sum_i u_i c_i: texture u = (au . d) / (n . d)
+  float av[3];               // sum_i v_i c_i
   float bx0, bx1, by0, by1;  // bounding box in the normalized plane (slightly grown)
   float tex_w, tex_h;        // level-0 texture size (1 for flat colours)
   const Material* material;
@@ -135,10 +135,13 @@ namespace {
 /// monotone envelopes (empty when lo > hi).
 void CellRange(const std::vector<float>& prefix_max, const std::vector<float>& suffix_min, double a,
                double b, int* lo, int* hi) {
-  *lo = static_cast<int>(std::lower_bound(prefix_max.begin(), prefix_max.end(), static_cast<float>(a)) -
-                         prefix_max.begin());
-  *hi = static_cast<int>(std::upper_bound(suffix_min.begin(), suffix_min.end(), static_cast<float>(b)) -
-                         suffix_min.begin()) - 1;
+  *lo = static_cast<int>(
+      std::lower_bound(prefix_max.begin(), prefix_max.end(), static_cast<float>(a)) -
+      prefix_max.begin());
+  *hi = static_cast<int>(
+            std::upper_bound(suffix_min.begin(), suffix_min.end(), static_cast<float>(b)) -
+            suffix_min.begin()) -
+        1;
 }
 }  // namespace
 
@@ -361,8 +364,8 @@ Status Rasterizer::Render(const Scene& scene, const SE3d& T_world_cam, const Cam
           s.au[a] = static_cast<float>(V[0]->u * c0[a] + V[1]->u * c1[a] + V[2]->u * c2[a]);
           s.av[a] = static_cast<float>(V[0]->v * c0[a] + V[1]->v * c1[a] + V[2]->v * c2[a]);
         }
-        const double grow = 1e-6 * (1.0 + std::max({std::abs(bx0), std::abs(bx1), std::abs(by0),
-                                                    std::abs(by1)}));
+        const double grow =
+            1e-6 * (1.0 + std::max({std::abs(bx0), std::abs(bx1), std::abs(by0), std::abs(by1)}));
         s.bx0 = static_cast<float>(bx0 - grow);
         s.bx1 = static_cast<float>(bx1 + grow);
         s.by0 = static_cast<float>(by0 - grow);
@@ -428,9 +431,12 @@ Status Rasterizer::Render(const Scene& scene, const SE3d& T_world_cam, const Cam
         const float n0 = s.n[0] * s.inv_D, n1 = s.n[1] * s.inv_D, n2 = s.n[2] * s.inv_D;
 #if defined(__SSE2__)
         // 4 pixels at a time: inside = all e_i >= 0; closer = w > zb, ties by slot.
-        const __m128 c00 = _mm_set1_ps(s.c[0]), c01 = _mm_set1_ps(s.c[1]), c02 = _mm_set1_ps(s.c[2]);
-        const __m128 c10 = _mm_set1_ps(s.c[3]), c11 = _mm_set1_ps(s.c[4]), c12 = _mm_set1_ps(s.c[5]);
-        const __m128 c20 = _mm_set1_ps(s.c[6]), c21 = _mm_set1_ps(s.c[7]), c22 = _mm_set1_ps(s.c[8]);
+        const __m128 c00 = _mm_set1_ps(s.c[0]), c01 = _mm_set1_ps(s.c[1]),
+                     c02 = _mm_set1_ps(s.c[2]);
+        const __m128 c10 = _mm_set1_ps(s.c[3]), c11 = _mm_set1_ps(s.c[4]),
+                     c12 = _mm_set1_ps(s.c[5]);
+        const __m128 c20 = _mm_set1_ps(s.c[6]), c21 = _mm_set1_ps(s.c[7]),
+                     c22 = _mm_set1_ps(s.c[8]);
         const __m128 w0 = _mm_set1_ps(n0), w1 = _mm_set1_ps(n1), w2 = _mm_set1_ps(n2);
         const __m128 zero = _mm_setzero_ps();
         const __m128i slotv = _mm_set1_epi32(slot);
@@ -441,13 +447,14 @@ Status Rasterizer::Render(const Scene& scene, const SE3d& T_world_cam, const Cam
           const __m128 e0 = _mm_add_ps(_mm_add_ps(_mm_mul_ps(c00, x), _mm_mul_ps(c01, y)), c02);
           const __m128 e1 = _mm_add_ps(_mm_add_ps(_mm_mul_ps(c10, x), _mm_mul_ps(c11, y)), c12);
           const __m128 e2 = _mm_add_ps(_mm_add_ps(_mm_mul_ps(c20, x), _mm_mul_ps(c21, y)), c22);
-          const __m128 inside =
-              _mm_and_ps(_mm_and_ps(_mm_cmpge_ps(e0, zero), _mm_cmpge_ps(e1, zero)), _mm_cmpge_ps(e2, zero));
+          const __m128 inside = _mm_and_ps(
+              _mm_and_ps(_mm_cmpge_ps(e0, zero), _mm_cmpge_ps(e1, zero)), _mm_cmpge_ps(e2, zero));
           if (_mm_movemask_ps(inside) == 0) continue;
           const __m128 w = _mm_add_ps(_mm_add_ps(_mm_mul_ps(w0, x), _mm_mul_ps(w1, y)), w2);
           const __m128 z = _mm_load_ps(zb + p);
           const __m128i ids = _mm_load_si128(reinterpret_cast<const __m128i*>(id + p));
-          const __m128 tie = _mm_and_ps(_mm_cmpeq_ps(w, z), _mm_castsi128_ps(_mm_cmplt_epi32(slotv, ids)));
+          const __m128 tie =
+              _mm_and_ps(_mm_cmpeq_ps(w, z), _mm_castsi128_ps(_mm_cmplt_epi32(slotv, ids)));
           const __m128 hit = _mm_and_ps(inside, _mm_or_ps(_mm_cmpgt_ps(w, z), tie));
           _mm_store_ps(zb + p, _mm_or_ps(_mm_and_ps(hit, w), _mm_andnot_ps(hit, z)));
           const __m128i hi = _mm_castps_si128(hit);
@@ -520,8 +527,10 @@ Status Rasterizer::Render(const Scene& scene, const SE3d& T_world_cam, const Cam
         const __m128 S = _mm_add_ps(_mm_add_ps(_mm_mul_ps(n0, x), _mm_mul_ps(n1, y)), n2);
         const __m128 inv_S = _mm_div_ps(_mm_set1_ps(1.0f), S);
         _mm_store_ps(depth4, _mm_mul_ps(Dv, inv_S));
-        const __m128 tu = _mm_mul_ps(_mm_add_ps(_mm_add_ps(_mm_mul_ps(a0, x), _mm_mul_ps(a1, y)), a2), inv_S);
-        const __m128 tv = _mm_mul_ps(_mm_add_ps(_mm_add_ps(_mm_mul_ps(b0, x), _mm_mul_ps(b1, y)), b2), inv_S);
+        const __m128 tu =
+            _mm_mul_ps(_mm_add_ps(_mm_add_ps(_mm_mul_ps(a0, x), _mm_mul_ps(a1, y)), a2), inv_S);
+        const __m128 tv =
+            _mm_mul_ps(_mm_add_ps(_mm_add_ps(_mm_mul_ps(b0, x), _mm_mul_ps(b1, y)), b2), inv_S);
         _mm_store_ps(tu4, tu);
         _mm_store_ps(tv4, tv);
         if (trilinear) {
@@ -532,10 +541,14 @@ Status Rasterizer::Render(const Scene& scene, const SE3d& T_world_cam, const Cam
           const __m128 dv_dy = _mm_mul_ps(_mm_sub_ps(b1, _mm_mul_ps(tv, n1)), inv_S);
           const __m128 j00 = _mm_load_ps(&R.j00[base + p0]), j01 = _mm_load_ps(&R.j01[base + p0]);
           const __m128 j10 = _mm_load_ps(&R.j10[base + p0]), j11 = _mm_load_ps(&R.j11[base + p0]);
-          const __m128 au = _mm_mul_ps(_mm_add_ps(_mm_mul_ps(du_dx, j00), _mm_mul_ps(du_dy, j10)), W);
-          const __m128 av = _mm_mul_ps(_mm_add_ps(_mm_mul_ps(dv_dx, j00), _mm_mul_ps(dv_dy, j10)), H);
-          const __m128 bu = _mm_mul_ps(_mm_add_ps(_mm_mul_ps(du_dx, j01), _mm_mul_ps(du_dy, j11)), W);
-          const __m128 bv = _mm_mul_ps(_mm_add_ps(_mm_mul_ps(dv_dx, j01), _mm_mul_ps(dv_dy, j11)), H);
+          const __m128 au =
+              _mm_mul_ps(_mm_add_ps(_mm_mul_ps(du_dx, j00), _mm_mul_ps(du_dy, j10)), W);
+          const __m128 av =
+              _mm_mul_ps(_mm_add_ps(_mm_mul_ps(dv_dx, j00), _mm_mul_ps(dv_dy, j10)), H);
+          const __m128 bu =
+              _mm_mul_ps(_mm_add_ps(_mm_mul_ps(du_dx, j01), _mm_mul_ps(du_dy, j11)), W);
+          const __m128 bv =
+              _mm_mul_ps(_mm_add_ps(_mm_mul_ps(dv_dx, j01), _mm_mul_ps(dv_dy, j11)), H);
           const __m128 rho2 = _mm_max_ps(_mm_add_ps(_mm_mul_ps(au, au), _mm_mul_ps(av, av)),
                                          _mm_add_ps(_mm_mul_ps(bu, bu), _mm_mul_ps(bv, bv)));
           _mm_store_ps(lod4, _mm_add_ps(_mm_mul_ps(_mm_set1_ps(0.5f), FastLog2Sse(rho2)),
@@ -582,7 +595,8 @@ Status Rasterizer::Render(const Scene& scene, const SE3d& T_world_cam, const Cam
         const Material& mat = *s.material;
         alignas(16) float rgba[4];
         if (mat.texture) {
-          mat.texture->SampleRgba(tu4[k], tv4[k], trilinear ? lod4[k] : 0.0f, mat.wrap, filter, rgba);
+          mat.texture->SampleRgba(tu4[k], tv4[k], trilinear ? lod4[k] : 0.0f, mat.wrap, filter,
+                                  rgba);
         } else {
           rgba[0] = mat.color_rgb[0], rgba[1] = mat.color_rgb[1], rgba[2] = mat.color_rgb[2];
           rgba[3] = 0.0f;

@@ -59,14 +59,14 @@ struct RenderBuffers {
 };
 
 struct RenderStats {
-  int triangles = 0;         ///< scene triangles
-  int setup_triangles = 0;   ///< after culling + near clipping
-  int64_t bin_entries = 0;   ///< triangle-tile pairs rasterized
-  int invalid_pixels = 0;    ///< pixels whose ray the camera model cannot undistort
+  int triangles = 0;           ///< scene triangles
+  int setup_triangles = 0;     ///< after culling + near clipping
+  int64_t bin_entries = 0;     ///< triangle-tile pairs rasterized
+  int invalid_pixels = 0;      ///< pixels whose ray the camera model cannot undistort
   bool camera_cached = false;  ///< the camera's rays came from the cache
-  double camera_ms = 0;      ///< building the per-camera ray cache (~0 when cached)
-  double setup_ms = 0;       ///< vertex transform + triangle setup + binning
-  double raster_ms = 0;      ///< z-buffer + shading of all tiles
+  double camera_ms = 0;        ///< building the per-camera ray cache (~0 when cached)
+  double setup_ms = 0;         ///< vertex transform + triangle setup + binning
+  double raster_ms = 0;        ///< z-buffer + shading of all tiles
 };
 
 /// A fast log2 approximation used for the mip level (|error| < 1e-4 for x in

@@ -141,7 +141,8 @@ TEST(Rasterizer, FlatColourLambertShadingAndBackground) {
 TEST(Rasterizer, NearPlaneClippingKeepsExactDepthOfAFloorBehindTheCamera) {
   // A large floor that extends behind the camera: its triangles cross z = near.
   ts::Spec spec;
-  ts::Mesh floor = ts::Quad("floor", Vec3(-20, -20, 0), Vec3(40, 0, 0), Vec3(0, 40, 0), 1, 1, 40, 40);
+  ts::Mesh floor =
+      ts::Quad("floor", Vec3(-20, -20, 0), Vec3(40, 0, 0), Vec3(0, 40, 0), 1, 1, 40, 40);
   floor.texture = ts::NoiseTexture(128, 128, 3);
   spec.meshes.push_back(floor);
   auto scene = Load(spec, "floor");

@@ -23,11 +23,11 @@ namespace fs = std::filesystem;
 
 // The D455 of the AR table dataset at 848x480, scaled to 424x240.
 Camera D455Half() {
-  Result<Camera> c = Camera::Create(
-      848, 480, 416.85223429743274, 414.92069080087543, 421.02459311003213, 237.76180565241077,
-      DistortionModel::kRadtan,
-      Vec4(-0.045761895748285604, 0.03423951132164367, -0.00040139057556727315,
-           0.000431371425853453));
+  Result<Camera> c =
+      Camera::Create(848, 480, 416.85223429743274, 414.92069080087543, 421.02459311003213,
+                     237.76180565241077, DistortionModel::kRadtan,
+                     Vec4(-0.045761895748285604, 0.03423951132164367, -0.00040139057556727315,
+                          0.000431371425853453));
   EXPECT_TRUE(c.ok()) << c.status().ToString();
   return c->Scaled(0.5);
 }
@@ -121,7 +121,8 @@ std::vector<Vec2> FindDots(const cv::Mat& rgb) {
   std::vector<Vec2> out;
   for (int k = 1; k < n; ++k) {
     if (stats.at<int>(k, cv::CC_STAT_AREA) < 4) continue;
-    const int x0 = stats.at<int>(k, cv::CC_STAT_LEFT) - 3, y0 = stats.at<int>(k, cv::CC_STAT_TOP) - 3;
+    const int x0 = stats.at<int>(k, cv::CC_STAT_LEFT) - 3,
+              y0 = stats.at<int>(k, cv::CC_STAT_TOP) - 3;
     const int x1 = x0 + stats.at<int>(k, cv::CC_STAT_WIDTH) + 6;
     const int y1 = y0 + stats.at<int>(k, cv::CC_STAT_HEIGHT) + 6;
     if (x0 < 0 || y0 < 0 || x1 > gray.cols || y1 > gray.rows) continue;  // cut by the border
@@ -214,8 +215,7 @@ void CheckPlaneDepth(PluginRenderer& renderer, const SE3d& T_world_cam, const Ca
 }
 
 std::vector<SE3d> TestPoses() {
-  return {SE3d(),
-          SE3d(ExpQuat(Vec3(0.12, -0.25, 0.08)), Vec3(0.3, -0.15, -0.4)),
+  return {SE3d(), SE3d(ExpQuat(Vec3(0.12, -0.25, 0.08)), Vec3(0.3, -0.15, -0.4)),
           SE3d(ExpQuat(Vec3(-0.2, 0.35, -0.15)), Vec3(-0.4, 0.2, 0.3))};
 }
 
@@ -238,9 +238,9 @@ TEST(RendererMesh, DotsWithEquidistantFisheye) {
   const std::string dir = WriteDotScene("fisheye");
   auto renderer = MeshRenderer("scene_dir: " + dir + "\n");
   ASSERT_TRUE(renderer);
-  const Camera cam = *Camera::Create(424, 240, 190.0, 190.0, 211.7, 119.2,
-                                     DistortionModel::kEquidistant,
-                                     Vec4(-0.012, 0.004, -0.0011, 0.0002));
+  const Camera cam =
+      *Camera::Create(424, 240, 190.0, 190.0, 211.7, 119.2, DistortionModel::kEquidistant,
+                      Vec4(-0.012, 0.004, -0.0011, 0.0002));
   const double err = CheckDots(*renderer, SE3d(), cam, 40);
   std::cout << "[ info ] max dot error (fisheye) " << err << " px\n";
 }
@@ -253,7 +253,8 @@ TEST(RendererMesh, DepthMatchesTheAnalyticPlane) {
   for (const SE3d& T : TestPoses()) CheckPlaneDepth(*renderer, T, cam);
   // A pose that sees past the plane's edge: background where nothing is hit.
   int hits = 0, misses = 0;
-  CheckPlaneDepth(*renderer, SE3d(ExpQuat(Vec3(0, 0.6, 0)), Vec3(1.5, 0, 0.5)), cam, &hits, &misses);
+  CheckPlaneDepth(*renderer, SE3d(ExpQuat(Vec3(0, 0.6, 0)), Vec3(1.5, 0, 0.5)), cam, &hits,
+                  &misses);
   EXPECT_GT(misses, 1000);
   EXPECT_GT(hits, 1000);
 }
@@ -324,13 +325,15 @@ TEST(RendererMesh, RenderErrorsAreClearAndDoNotBreakTheInstance) {
   Result<RenderedView> v = renderer->Render(SE3d(), D455Half());
   ASSERT_FALSE(v.ok());
   EXPECT_EQ(v.status().code(), StatusCode::kFailedPrecondition);
-  EXPECT_NE(v.status().message().find("no scene loaded"), std::string::npos) << v.status().message();
+  EXPECT_NE(v.status().message().find("no scene loaded"), std::string::npos)
+      << v.status().message();
   EXPECT_NE(v.status().message().find("renderer plugin 'mesh'"), std::string::npos);
   EXPECT_NE(v.status().message().find(": render: "), std::string::npos);
 
   Status s = renderer->LoadMap("/nonexistent/map");
   EXPECT_EQ(s.code(), StatusCode::kNotFound) << s.ToString();
-  EXPECT_NE(s.message().find("/nonexistent/map/scene/scene.yaml"), std::string::npos) << s.message();
+  EXPECT_NE(s.message().find("/nonexistent/map/scene/scene.yaml"), std::string::npos)
+      << s.message();
 
   const std::string dir = WriteDotScene("recover");
   ASSERT_TRUE(renderer->Configure("scene_dir: " + dir).ok());
@@ -444,7 +447,8 @@ TEST(RendererMesh, KeepsThePluginAbiContract) {
   o.camera = ToNvCamera(D455Half());
   o.pose = ToNvPose(TestPoses()[1]);
   o.expects_depth = true;
-  testkit::ExpectRendererContract(testkit::PluginDir() + "/libnerfvins_renderer_mesh.so", "mesh", o);
+  testkit::ExpectRendererContract(testkit::PluginDir() + "/libnerfvins_renderer_mesh.so", "mesh",
+                                  o);
 }
 
 }  // namespace

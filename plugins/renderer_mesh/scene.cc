@@ -89,7 +89,8 @@ Result<SE3d> ReadPose(const Reader& r, const YAML::Node& n, const std::string& p
     NV_ASSIGN_OR_RETURN(const auto a, r.Vector<4>(n["q_xyzw"], path + ".q_xyzw"));
     const double norm = std::sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2] + a[3] * a[3]);
     if (std::abs(norm - 1.0) > 1e-3)
-      return r.Error(path + ".q_xyzw", "must be a unit quaternion (norm " + std::to_string(norm) + ")");
+      return r.Error(path + ".q_xyzw",
+                     "must be a unit quaternion (norm " + std::to_string(norm) + ")");
     q = QuatFromXYZW(a[0], a[1], a[2], a[3]);
   }
   if (n["p"]) {
@@ -128,11 +129,13 @@ Result<std::shared_ptr<const Scene>> LoadScene(const std::string& scene_dir) {
   auto scene = std::make_shared<Scene>();
   scene->dir = dir.string();
   try {
-    NV_RETURN_IF_ERROR(r.CheckKeys(root, "", {"format", "version", "name", "background_rgb",
-                                               "lighting", "meshes"}));
-    if (!root["format"]) return r.Error("format", "missing (must be '" + std::string(kFormat) + "')");
+    NV_RETURN_IF_ERROR(r.CheckKeys(
+        root, "", {"format", "version", "name", "background_rgb", "lighting", "meshes"}));
+    if (!root["format"])
+      return r.Error("format", "missing (must be '" + std::string(kFormat) + "')");
     NV_ASSIGN_OR_RETURN(const std::string format, r.String(root["format"], "format"));
-    if (format != kFormat) return r.Error("format", "must be '" + std::string(kFormat) + "', got '" + format + "'");
+    if (format != kFormat)
+      return r.Error("format", "must be '" + std::string(kFormat) + "', got '" + format + "'");
     if (!root["version"]) return r.Error("version", "missing (must be 1)");
     int version = 0;
     if (!root["version"].IsScalar() || !YAML::convert<int>::decode(root["version"], version) ||
@@ -143,21 +146,25 @@ Result<std::shared_ptr<const Scene>> LoadScene(const std::string& scene_dir) {
     }
     if (root["background_rgb"]) {
       NV_ASSIGN_OR_RETURN(const auto bg, r.Rgb(root["background_rgb"], "background_rgb"));
-      for (int i = 0; i < 3; ++i) scene->background_rgb[i] = static_cast<uint8_t>(std::lround(bg[i]));
+      for (int i = 0; i < 3; ++i)
+        scene->background_rgb[i] = static_cast<uint8_t>(std::lround(bg[i]));
     }
     if (const YAML::Node light = root["lighting"]) {
-      NV_RETURN_IF_ERROR(r.CheckKeys(light, "lighting", {"ambient", "diffuse", "direction_to_light"}));
+      NV_RETURN_IF_ERROR(
+          r.CheckKeys(light, "lighting", {"ambient", "diffuse", "direction_to_light"}));
       if (light["ambient"]) {
         NV_ASSIGN_OR_RETURN(scene->ambient, r.Double(light["ambient"], "lighting.ambient"));
-        if (scene->ambient < 0 || scene->ambient > 1) return r.Error("lighting.ambient", "must be in [0, 1]");
+        if (scene->ambient < 0 || scene->ambient > 1)
+          return r.Error("lighting.ambient", "must be in [0, 1]");
       }
       if (light["diffuse"]) {
         NV_ASSIGN_OR_RETURN(scene->diffuse, r.Double(light["diffuse"], "lighting.diffuse"));
-        if (scene->diffuse < 0 || scene->diffuse > 1) return r.Error("lighting.diffuse", "must be in [0, 1]");
+        if (scene->diffuse < 0 || scene->diffuse > 1)
+          return r.Error("lighting.diffuse", "must be in [0, 1]");
       }
       if (light["direction_to_light"]) {
-        NV_ASSIGN_OR_RETURN(const auto d, r.Vector<3>(light["direction_to_light"],
-                                                      "lighting.direction_to_light"));
+        NV_ASSIGN_OR_RETURN(
+            const auto d, r.Vector<3>(light["direction_to_light"], "lighting.direction_to_light"));
         const Vec3 v(d[0], d[1], d[2]);
         if (!(v.norm() > 1e-12)) return r.Error("lighting.direction_to_light", "must be non-zero");
         scene->direction_to_light = v.normalized();
@@ -165,14 +172,15 @@ Result<std::shared_ptr<const Scene>> LoadScene(const std::string& scene_dir) {
     }
     const YAML::Node meshes = root["meshes"];
     if (!meshes) return r.Error("meshes", "missing (a list of meshes)");
-    if (!meshes.IsSequence() || meshes.size() == 0) return r.Error("meshes", "must be a non-empty list");
+    if (!meshes.IsSequence() || meshes.size() == 0)
+      return r.Error("meshes", "must be a non-empty list");
 
     std::map<std::string, std::shared_ptr<const Texture>> textures;
     for (size_t i = 0; i < meshes.size(); ++i) {
       const std::string mp = "meshes[" + std::to_string(i) + "]";
       const YAML::Node m = meshes[i];
-      NV_RETURN_IF_ERROR(r.CheckKeys(m, mp, {"name", "obj", "texture", "texture_wrap", "color_rgb",
-                                             "T_world_mesh"}));
+      NV_RETURN_IF_ERROR(r.CheckKeys(
+          m, mp, {"name", "obj", "texture", "texture_wrap", "color_rgb", "T_world_mesh"}));
       Material mat;
       mat.mesh_name = mp;
       if (m["name"]) {
@@ -185,7 +193,8 @@ Result<std::shared_ptr<const Scene>> LoadScene(const std::string& scene_dir) {
       if (!m["texture"] && !m["color_rgb"])
         return r.Error(mp, "needs 'texture' (an image file) or 'color_rgb' (a flat colour)");
       if (m["texture"]) {
-        NV_ASSIGN_OR_RETURN(const std::string tex_path, SceneFile(r, dir, m["texture"], mp + ".texture"));
+        NV_ASSIGN_OR_RETURN(const std::string tex_path,
+                            SceneFile(r, dir, m["texture"], mp + ".texture"));
         auto it = textures.find(tex_path);
         if (it == textures.end()) {
           Result<std::shared_ptr<const Texture>> t = Texture::Load(tex_path);
@@ -208,7 +217,8 @@ Result<std::shared_ptr<const Scene>> LoadScene(const std::string& scene_dir) {
       }
 
       Result<ObjMesh> obj = LoadObj(obj_path);
-      if (!obj.ok()) return Status(obj.status().code(), r.Error(mp + ".obj", obj.status().message()).message());
+      if (!obj.ok())
+        return Status(obj.status().code(), r.Error(mp + ".obj", obj.status().message()).message());
       if (obj->triangles.empty()) return r.Error(mp + ".obj", "'" + obj_path + "' has no faces");
 
       const int material = static_cast<int>(scene->materials.size());
@@ -229,8 +239,9 @@ Result<std::shared_ptr<const Scene>> LoadScene(const std::string& scene_dir) {
           }
         }
         if (mat.texture && !has_uv)
-          return r.Error(mp + ".obj", "'" + obj_path + "' face " + std::to_string(t + 1) +
-                                          " has no texture coordinates (v/vt) but the mesh is textured");
+          return r.Error(mp + ".obj",
+                         "'" + obj_path + "' face " + std::to_string(t + 1) +
+                             " has no texture coordinates (v/vt) but the mesh is textured");
         const Vec3& a = scene->vertices[tri.v[0]];
         const Vec3& b = scene->vertices[tri.v[1]];
         const Vec3& c = scene->vertices[tri.v[2]];
@@ -241,8 +252,8 @@ Result<std::shared_ptr<const Scene>> LoadScene(const std::string& scene_dir) {
           continue;
         }
         tri.material = material;
-        tri.shade = static_cast<float>(scene->ambient +
-                                       scene->diffuse * std::abs(n.dot(scene->direction_to_light)) / len);
+        tri.shade = static_cast<float>(
+            scene->ambient + scene->diffuse * std::abs(n.dot(scene->direction_to_light)) / len);
         scene->triangles.push_back(tri);
       }
       scene->materials.push_back(std::move(mat));

@@ -22,10 +22,10 @@ struct Material {
 
 struct Scene {
   struct Triangle {
-    std::array<int, 3> v;      ///< indices into `vertices`
-    std::array<float, 6> uv;   ///< (u, v) of the three corners (OBJ convention)
-    int material = 0;          ///< index into `materials`
-    float shade = 1.0f;        ///< ambient + diffuse |n . l|, view-independent
+    std::array<int, 3> v;     ///< indices into `vertices`
+    std::array<float, 6> uv;  ///< (u, v) of the three corners (OBJ convention)
+    int material = 0;         ///< index into `materials`
+    float shade = 1.0f;       ///< ambient + diffuse |n . l|, view-independent
   };
 
   std::string dir;   ///< the scene folder (absolute)

@@ -45,7 +45,8 @@ Status WriteScene(const std::string& dir, const Spec& spec) {
     std::ofstream o(fs::path(dir) / obj_rel);
     if (!o) return InternalError("cannot write " + obj_rel);
     o << "# " << m.name << "\n";
-    for (const Vec3& p : m.positions) o << "v " << N(p.x()) << " " << N(p.y()) << " " << N(p.z()) << "\n";
+    for (const Vec3& p : m.positions)
+      o << "v " << N(p.x()) << " " << N(p.y()) << " " << N(p.z()) << "\n";
     for (const Vec2& t : m.uvs) o << "vt " << N(t.x()) << " " << N(t.y()) << "\n";
     const bool uv = !m.uvs.empty();
     for (const auto& t : m.triangles) {
@@ -73,8 +74,9 @@ Status WriteScene(const std::string& dir, const Spec& spec) {
     if (m.has_pose) {
       const Quat& q = m.T_world_mesh.q();
       const Vec3& p = m.T_world_mesh.p();
-      y << "    T_world_mesh: {q_xyzw: [" << N(q.x()) << ", " << N(q.y()) << ", " << N(q.z()) << ", "
-        << N(q.w()) << "], p: [" << N(p.x()) << ", " << N(p.y()) << ", " << N(p.z()) << "]}\n";
+      y << "    T_world_mesh: {q_xyzw: [" << N(q.x()) << ", " << N(q.y()) << ", " << N(q.z())
+        << ", " << N(q.w()) << "], p: [" << N(p.x()) << ", " << N(p.y()) << ", " << N(p.z())
+        << "]}\n";
     }
   }
   if (!y) return InternalError("error writing " + dir + "/scene.yaml");
@@ -131,15 +133,15 @@ Mesh Box(const std::string& name, const Vec3& center, const Vec3& size) {
   return m;
 }
 
-Mesh Cylinder(const std::string& name, const Vec3& base, double radius, double height,
-              int segments, int rings) {
+Mesh Cylinder(const std::string& name, const Vec3& base, double radius, double height, int segments,
+              int rings) {
   Mesh m;
   m.name = name;
   for (int r = 0; r <= rings; ++r)
     for (int s = 0; s <= segments; ++s) {
       const double a = 2.0 * M_PI * s / segments;
-      m.positions.push_back(base + Vec3(radius * std::cos(a), radius * std::sin(a),
-                                        height * r / rings));
+      m.positions.push_back(base +
+                            Vec3(radius * std::cos(a), radius * std::sin(a), height * r / rings));
       m.uvs.emplace_back(static_cast<double>(s) / segments, static_cast<double>(r) / rings);
     }
   for (int r = 0; r < rings; ++r)
@@ -244,8 +246,9 @@ Spec ArTableLikeScene() {
     // A poster on each wall, 2 cm in front of it.
     const Vec3 inward = Vec3(0, 0, 1).cross(b - a).normalized();
     const Vec3 dir = (b - a).normalized();
-    Mesh poster = Quad("poster" + std::to_string(i), a + 0.35 * (b - a) + Vec3(0, 0, 1.0) + 0.02 * inward,
-                       1.2 * dir, Vec3(0, 0, 0.9), 2, 2);
+    Mesh poster =
+        Quad("poster" + std::to_string(i), a + 0.35 * (b - a) + Vec3(0, 0, 1.0) + 0.02 * inward,
+             1.2 * dir, Vec3(0, 0, 0.9), 2, 2);
     poster.texture = tex(512, 384);
     poster.wrap = "clamp";
     s.meshes.push_back(poster);
@@ -269,7 +272,8 @@ Spec ArTableLikeScene() {
     s.meshes.push_back(box);
   }
   for (int i = 0; i < 3; ++i) {
-    Mesh can = Cylinder("can" + std::to_string(i), Vec3(-0.4 + 0.4 * i, 0.05, 0.75), 0.04, 0.14, 32, 6);
+    Mesh can =
+        Cylinder("can" + std::to_string(i), Vec3(-0.4 + 0.4 * i, 0.05, 0.75), 0.04, 0.14, 32, 6);
     can.texture = tex(256, 128);
     s.meshes.push_back(can);
   }

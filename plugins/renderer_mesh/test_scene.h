@@ -15,13 +15,13 @@ namespace nerfvins::mesh::test_scene {
 
 struct Mesh {
   std::string name;
-  std::vector<Vec3> positions;               ///< mesh frame
-  std::vector<Vec2> uvs;                     ///< one per position (OBJ convention, v up)
-  std::vector<std::array<int, 3>> triangles; ///< 0-based indices
-  cv::Mat texture;                           ///< CV_8UC3 R,G,B; empty = flat colour
+  std::vector<Vec3> positions;                ///< mesh frame
+  std::vector<Vec2> uvs;                      ///< one per position (OBJ convention, v up)
+  std::vector<std::array<int, 3>> triangles;  ///< 0-based indices
+  cv::Mat texture;                            ///< CV_8UC3 R,G,B; empty = flat colour
   std::array<int, 3> color_rgb{200, 200, 200};
-  std::string wrap;                          ///< "" (default), "repeat" or "clamp"
-  bool has_pose = false;                     ///< write T_world_mesh
+  std::string wrap;       ///< "" (default), "repeat" or "clamp"
+  bool has_pose = false;  ///< write T_world_mesh
   SE3d T_world_mesh;
 };
 

@@ -17,7 +17,8 @@ Result<TextureFilter> ParseTextureFilter(const std::string& s) {
   if (s == "trilinear") return TextureFilter::kTrilinear;
   if (s == "bilinear") return TextureFilter::kBilinear;
   if (s == "nearest") return TextureFilter::kNearest;
-  return InvalidArgumentError("'" + s + "' is not a texture filter (trilinear | bilinear | nearest)");
+  return InvalidArgumentError("'" + s +
+                              "' is not a texture filter (trilinear | bilinear | nearest)");
 }
 
 Result<std::shared_ptr<const Texture>> Texture::Load(const std::string& path) {
@@ -35,9 +36,15 @@ Result<std::shared_ptr<const Texture>> Texture::Load(const std::string& path) {
     return InvalidArgumentError("texture '" + path + "' must be 8-bit per channel");
   cv::Mat rgb;
   switch (img.channels()) {
-    case 1: cv::cvtColor(img, rgb, cv::COLOR_GRAY2RGB); break;
-    case 3: cv::cvtColor(img, rgb, cv::COLOR_BGR2RGB); break;
-    case 4: cv::cvtColor(img, rgb, cv::COLOR_BGRA2RGB); break;
+    case 1:
+      cv::cvtColor(img, rgb, cv::COLOR_GRAY2RGB);
+      break;
+    case 3:
+      cv::cvtColor(img, rgb, cv::COLOR_BGR2RGB);
+      break;
+    case 4:
+      cv::cvtColor(img, rgb, cv::COLOR_BGRA2RGB);
+      break;
     default:
       return InvalidArgumentError("texture '" + path + "' has " + std::to_string(img.channels()) +
                                   " channels (expected 1, 3 or 4)");

@@ -57,7 +57,7 @@ class Texture {
  private:
   struct Level {
     int w = 0, h = 0;
-    float wf = 0, hf = 0;  // w, h as float
+    float wf = 0, hf = 0;          // w, h as float
     std::vector<uint32_t> texels;  // R | G << 8 | B << 16, row-major, top row first
   };
   void BuildMipmaps();
@@ -117,15 +117,17 @@ inline void Texture::Bilinear(int level, float u, float v, TextureWrap wrap, flo
   auto unpack = [](uint32_t t) {
     return _mm_cvtepi32_ps(_mm_cvtepu8_epi32(_mm_cvtsi32_si128(static_cast<int>(t))));
   };
-  const __m128 acc = _mm_add_ps(
-      _mm_add_ps(_mm_mul_ps(_mm_set1_ps(w00), unpack(t00)), _mm_mul_ps(_mm_set1_ps(w01), unpack(t01))),
-      _mm_add_ps(_mm_mul_ps(_mm_set1_ps(w10), unpack(t10)), _mm_mul_ps(_mm_set1_ps(w11), unpack(t11))));
+  const __m128 acc = _mm_add_ps(_mm_add_ps(_mm_mul_ps(_mm_set1_ps(w00), unpack(t00)),
+                                           _mm_mul_ps(_mm_set1_ps(w01), unpack(t01))),
+                                _mm_add_ps(_mm_mul_ps(_mm_set1_ps(w10), unpack(t10)),
+                                           _mm_mul_ps(_mm_set1_ps(w11), unpack(t11))));
   _mm_store_ps(rgba, acc);
 #else
   for (int c = 0; c < 3; ++c) {
     const int s = 8 * c;
-    rgba[c] = w00 * static_cast<float>((t00 >> s) & 0xFF) + w01 * static_cast<float>((t01 >> s) & 0xFF) +
-              w10 * static_cast<float>((t10 >> s) & 0xFF) + w11 * static_cast<float>((t11 >> s) & 0xFF);
+    rgba[c] =
+        w00 * static_cast<float>((t00 >> s) & 0xFF) + w01 * static_cast<float>((t01 >> s) & 0xFF) +
+        w10 * static_cast<float>((t10 >> s) & 0xFF) + w11 * static_cast<float>((t11 >> s) & 0xFF);
   }
   rgba[3] = 0.0f;
 #endif
@@ -187,15 +189,15 @@ inline void Texture::TrilinearSse(int l, float f, float u, float v, TextureWrap 
   auto unpack = [](uint32_t t) {
     return _mm_cvtepi32_ps(_mm_cvtepu8_epi32(_mm_cvtsi32_si128(static_cast<int>(t))));
   };
-  auto level = [&](const Level& L, int xa, int ya, int xb, int yb, float ax, float ay, float scale) {
+  auto level = [&](const Level& L, int xa, int ya, int xb, int yb, float ax, float ay,
+                   float scale) {
     const uint32_t* ra = L.texels.data() + static_cast<size_t>(ya) * L.w;
     const uint32_t* rb = L.texels.data() + static_cast<size_t>(yb) * L.w;
     const float bx = 1.0f - ax, by = 1.0f - ay;
-    return _mm_add_ps(
-        _mm_add_ps(_mm_mul_ps(_mm_set1_ps(scale * bx * by), unpack(ra[xa])),
-                   _mm_mul_ps(_mm_set1_ps(scale * ax * by), unpack(ra[xb]))),
-        _mm_add_ps(_mm_mul_ps(_mm_set1_ps(scale * bx * ay), unpack(rb[xa])),
-                   _mm_mul_ps(_mm_set1_ps(scale * ax * ay), unpack(rb[xb]))));
+    return _mm_add_ps(_mm_add_ps(_mm_mul_ps(_mm_set1_ps(scale * bx * by), unpack(ra[xa])),
+                                 _mm_mul_ps(_mm_set1_ps(scale * ax * by), unpack(ra[xb]))),
+                      _mm_add_ps(_mm_mul_ps(_mm_set1_ps(scale * bx * ay), unpack(rb[xa])),
+                                 _mm_mul_ps(_mm_set1_ps(scale * ax * ay), unpack(rb[xb]))));
   };
   const __m128 ta = level(A, c0[0], c0[1], c1[0], c1[1], fr[0], fr[1], 1.0f - f);
   const __m128 tb = level(B, c0[2], c0[3], c1[2], c1[3], fr[2], fr[3], f);

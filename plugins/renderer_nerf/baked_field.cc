@@ -13,18 +13,20 @@ namespace {
 
 // Result of baking one task's cells (assembled in task order).
 struct TaskOut {
-  std::vector<int> cells;              // kept cells
-  std::vector<BakedVertex> vertices;   // V^3 per kept cell
+  std::vector<int> cells;             // kept cells
+  std::vector<BakedVertex> vertices;  // V^3 per kept cell
 };
 
 }  // namespace
 
-Result<BakedField> BakedField::Bake(const NerfField& field, int subdivision, double min_alpha, double step_scale,
-                                    ThreadPool* pool, double max_mb) {
+Result<BakedField> BakedField::Bake(const NerfField& field, int subdivision, double min_alpha,
+                                    double step_scale, ThreadPool* pool, double max_mb) {
   if (subdivision < 1 || subdivision > 8)
-    return InvalidArgumentError("render.bake_subdivision must be in [1, 8], got " + std::to_string(subdivision));
+    return InvalidArgumentError("render.bake_subdivision must be in [1, 8], got " +
+                                std::to_string(subdivision));
   if (!(min_alpha >= 0.0 && min_alpha < 1.0))
-    return InvalidArgumentError("render.bake_min_alpha must be in [0, 1), got " + std::to_string(min_alpha));
+    return InvalidArgumentError("render.bake_min_alpha must be in [0, 1), got " +
+                                std::to_string(min_alpha));
   if (pool == nullptr) return InvalidArgumentError("bake: no thread pool");
   const auto t_start = std::chrono::steady_clock::now();
   BakedField b;
@@ -81,7 +83,8 @@ Result<BakedField> BakedField::Bake(const NerfField& field, int subdivision, dou
     std::vector<EvalBuffers> eval_buf(pool->num_threads());
     const float pre_thr = 0.2f * sigma_min;
     pool->ParallelFor(pre_tasks, [&](int task, int worker) {
-      const int c0 = task * pre_per_task, c1 = std::min<int>(static_cast<int>(occupied.size()), c0 + pre_per_task);
+      const int c0 = task * pre_per_task,
+                c1 = std::min<int>(static_cast<int>(occupied.size()), c0 + pre_per_task);
       std::vector<float>& xyz = xyz_buf[worker];
       std::vector<float>& sig = sig_buf[worker];
       xyz.resize(3 * static_cast<size_t>(c1 - c0) * kPre);
@@ -99,7 +102,8 @@ Result<BakedField> BakedField::Bake(const NerfField& field, int subdivision, dou
       EvalDensity(model, xyz.data(), (c1 - c0) * kPre, sig.data(), &eval_buf[worker]);
       for (int k = c0; k < c1; ++k) {
         float mx = field.occupancy.density()[occupied[k]] > sigma_min ? pre_thr : 0.0f;
-        for (int o = 0; o < kPre; ++o) mx = std::max(mx, sig[static_cast<size_t>(k - c0) * kPre + o]);
+        for (int o = 0; o < kPre; ++o)
+          mx = std::max(mx, sig[static_cast<size_t>(k - c0) * kPre + o]);
         keep[k] = mx >= pre_thr;
       }
     });
@@ -110,14 +114,16 @@ Result<BakedField> BakedField::Bake(const NerfField& field, int subdivision, dou
   // The largest subdivision whose bricks fit into max_mb.
   int S = subdivision;
   auto brick_mb = [&](int s) {
-    return static_cast<double>(cells.size()) * (s + 1) * (s + 1) * (s + 1) * sizeof(BakedVertex) / 1048576.0;
+    return static_cast<double>(cells.size()) * (s + 1) * (s + 1) * (s + 1) * sizeof(BakedVertex) /
+           1048576.0;
   };
   while (S > 1 && brick_mb(S) > max_mb) --S;
   if (brick_mb(S) > max_mb)
-    return ResourceExhaustedError("bake: " + std::to_string(cells.size()) + " occupied cells need " +
-                                  std::to_string(brick_mb(S)) + " MiB even at render.bake_subdivision 1, over " +
-                                  "render.bake_max_mb " + std::to_string(max_mb) +
-                                  " (raise it, raise render.occupancy_threshold or use render.mode exact)");
+    return ResourceExhaustedError(
+        "bake: " + std::to_string(cells.size()) + " occupied cells need " +
+        std::to_string(brick_mb(S)) + " MiB even at render.bake_subdivision 1, over " +
+        "render.bake_max_mb " + std::to_string(max_mb) +
+        " (raise it, raise render.occupancy_threshold or use render.mode exact)");
   b.S_ = S;
   b.V_ = S + 1;
   b.V3_ = b.V_ * b.V_ * b.V_;
@@ -134,7 +140,8 @@ Result<BakedField> BakedField::Bake(const NerfField& field, int subdivision, dou
   std::vector<Buffers> bufs(pool->num_threads());
   pool->ParallelFor(tasks, [&](int task, int worker) {
     Buffers& bf = bufs[worker];
-    const int c0 = task * per_task, c1 = std::min<int>(static_cast<int>(cells.size()), c0 + per_task);
+    const int c0 = task * per_task,
+              c1 = std::min<int>(static_cast<int>(cells.size()), c0 + per_task);
     const int nc = c1 - c0;
     const int n = nc * V3;
     bf.xyz.resize(3 * static_cast<size_t>(n));
@@ -155,7 +162,8 @@ Result<BakedField> BakedField::Bake(const NerfField& field, int subdivision, dou
     EvalBuffers& ev = bf.eval;
     ev.Reserve(model, n);
     model.grid().Encode(bf.xyz.data(), n, ev.enc.data(), E);
-    model.density_mlp().Forward(model.density_params(), ev.enc.data(), n, ev.dens_out.data(), ev.scratch.data());
+    model.density_mlp().Forward(model.density_params(), ev.enc.data(), n, ev.dens_out.data(),
+                                ev.scratch.data());
     bf.sigma.resize(n);
     for (int i = 0; i < n; ++i) bf.sigma[i] = model.Sigma(ev.dens_out[static_cast<size_t>(i) * D]);
 
@@ -186,9 +194,15 @@ Result<BakedField> BakedField::Bake(const NerfField& field, int subdivision, dou
             const int ix0 = std::max(ix - 1, 0), ix1 = std::min(ix + 1, V - 1);
             const int iy0 = std::max(iy - 1, 0), iy1 = std::min(iy + 1, V - 1);
             const int iz0 = std::max(iz - 1, 0), iz1 = std::min(iz + 1, V - 1);
-            g.x() = V > 1 ? (logit_at(k, ix1, iy, iz) - logit_at(k, ix0, iy, iz)) / static_cast<float>(ix1 - ix0) : 0;
-            g.y() = V > 1 ? (logit_at(k, ix, iy1, iz) - logit_at(k, ix, iy0, iz)) / static_cast<float>(iy1 - iy0) : 0;
-            g.z() = V > 1 ? (logit_at(k, ix, iy, iz1) - logit_at(k, ix, iy, iz0)) / static_cast<float>(iz1 - iz0) : 0;
+            g.x() = V > 1 ? (logit_at(k, ix1, iy, iz) - logit_at(k, ix0, iy, iz)) /
+                                static_cast<float>(ix1 - ix0)
+                          : 0;
+            g.y() = V > 1 ? (logit_at(k, ix, iy1, iz) - logit_at(k, ix, iy0, iz)) /
+                                static_cast<float>(iy1 - iy0)
+                          : 0;
+            g.z() = V > 1 ? (logit_at(k, ix, iy, iz1) - logit_at(k, ix, iy, iz0)) /
+                                static_cast<float>(iz1 - iz0)
+                          : 0;
             Eigen::Vector3f d;
             if (ndc) {
               d = ndc_forward;
@@ -205,7 +219,8 @@ Result<BakedField> BakedField::Bake(const NerfField& field, int subdivision, dou
     }
     ev.Reserve(model, m);
     bf.rgb.resize(3 * static_cast<size_t>(m));
-    model.color_mlp().Forward(model.color_params(), bf.cin.data(), m, bf.rgb.data(), ev.scratch.data());
+    model.color_mlp().Forward(model.color_params(), bf.cin.data(), m, bf.rgb.data(),
+                              ev.scratch.data());
     out.cells.reserve(nk);
     out.vertices.resize(static_cast<size_t>(m));
     for (int q = 0; q < nk; ++q) {
@@ -217,7 +232,8 @@ Result<BakedField> BakedField::Bake(const NerfField& field, int subdivision, dou
         for (int c = 0; c < 3; ++c) {
           const float logit = bf.rgb[3 * (static_cast<size_t>(q) * V3 + i) + c];
           const float col = 1.0f / (1.0f + std::exp(-logit));
-          v.rgb[c] = static_cast<uint8_t>(std::lround(std::min(1.0f, std::max(0.0f, col)) * 255.0f));
+          v.rgb[c] =
+              static_cast<uint8_t>(std::lround(std::min(1.0f, std::max(0.0f, col)) * 255.0f));
         }
       }
     }
@@ -237,7 +253,8 @@ Result<BakedField> BakedField::Bake(const NerfField& field, int subdivision, dou
       field.occupancy.CellCoords(outs[task].cells[q], &x, &y, &z);
       uint64_t key = 0;
       for (int bit = 0; bit < 21; ++bit) {
-        key |= (uint64_t((x >> bit) & 1) << (3 * bit)) | (uint64_t((y >> bit) & 1) << (3 * bit + 1)) |
+        key |= (uint64_t((x >> bit) & 1) << (3 * bit)) |
+               (uint64_t((y >> bit) & 1) << (3 * bit + 1)) |
                (uint64_t((z >> bit) & 1) << (3 * bit + 2));
       }
       refs.push_back({key, task, static_cast<int>(q)});
@@ -257,8 +274,10 @@ Result<BakedField> BakedField::Bake(const NerfField& field, int subdivision, dou
   outs.clear();
   b.occupancy_.SetBits(bits);
   b.stats_.bricks = next;
-  b.stats_.bytes = b.vertices_.size() * sizeof(BakedVertex) + b.brick_of_cell_.size() * sizeof(int32_t);
-  b.stats_.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  b.stats_.bytes =
+      b.vertices_.size() * sizeof(BakedVertex) + b.brick_of_cell_.size() * sizeof(int32_t);
+  b.stats_.seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   return b;
 }
 

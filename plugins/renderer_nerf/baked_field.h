@@ -41,12 +41,12 @@ struct BakedVertex {
 };
 
 struct BakeStats {
-  int cells_in = 0;       ///< occupied cells of the trained grid
-  int cells_baked = 0;    ///< cells that passed the pre-pass and were baked
-  int bricks = 0;         ///< bricks kept
+  int cells_in = 0;     ///< occupied cells of the trained grid
+  int cells_baked = 0;  ///< cells that passed the pre-pass and were baked
+  int bricks = 0;       ///< bricks kept
   int subdivision = 0;
-  double seconds = 0;     ///< wall time of the bake
-  size_t bytes = 0;       ///< brick storage
+  double seconds = 0;  ///< wall time of the bake
+  size_t bytes = 0;    ///< brick storage
 };
 
 class BakedField {
@@ -58,8 +58,8 @@ class BakedField {
   /// step are dropped. If the bricks of the cells that pass the pre-pass
   /// would take more than max_mb MiB, the largest subdivision that fits is
   /// used instead (RESOURCE_EXHAUSTED if not even 1 fits).
-  static Result<BakedField> Bake(const NerfField& field, int subdivision, double min_alpha, double step_scale,
-                                 ThreadPool* pool, double max_mb = 512);
+  static Result<BakedField> Bake(const NerfField& field, int subdivision, double min_alpha,
+                                 double step_scale, ThreadPool* pool, double max_mb = 512);
 
   const SceneSpace& space() const { return space_; }
   const OccupancyGrid& occupancy() const { return occupancy_; }
@@ -90,7 +90,8 @@ class BakedField {
     const int dy = V_, dz = V_ * V_;
     const BakedVertex* corner[8] = {v0,      v0 + 1,      v0 + dy,      v0 + dy + 1,
                                     v0 + dz, v0 + dz + 1, v0 + dz + dy, v0 + dz + dy + 1};
-    const float wx[2] = {1.0f - f[0], f[0]}, wy[2] = {1.0f - f[1], f[1]}, wz[2] = {1.0f - f[2], f[2]};
+    const float wx[2] = {1.0f - f[0], f[0]}, wy[2] = {1.0f - f[1], f[1]},
+                wz[2] = {1.0f - f[2], f[2]};
     float s = 0.0f, r = 0.0f, g = 0.0f, bl = 0.0f;
     for (int k = 0; k < 8; ++k) {
       const float w = wx[k & 1] * wy[(k >> 1) & 1] * wz[(k >> 2) & 1] * corner[k]->sigma;

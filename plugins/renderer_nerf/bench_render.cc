@@ -75,13 +75,19 @@ void BM_HashEncode(benchmark::State& state) {
   }
   state.SetItemsProcessed(state.iterations() * n);
 }
-BENCHMARK(BM_HashEncode)->Args({2048, 14, 0})->Args({2048, 16, 0})->Args({2048, 19, 0})->Args({2048, 14, 1})->Args({2048, 16, 1})->Args({2048, 19, 1});
+BENCHMARK(BM_HashEncode)
+    ->Args({2048, 14, 0})
+    ->Args({2048, 16, 0})
+    ->Args({2048, 19, 0})
+    ->Args({2048, 14, 1})
+    ->Args({2048, 16, 1})
+    ->Args({2048, 19, 1});
 
 void BM_DensityMlp(benchmark::State& state) {
   const NerfModel& m = RandomModel();
   const int n = static_cast<int>(state.range(0));
-  std::vector<float> in(static_cast<size_t>(n) * m.encoding_dim(), 0.1f), out(static_cast<size_t>(n) * 16),
-      scratch(m.density_mlp().ScratchSize(n));
+  std::vector<float> in(static_cast<size_t>(n) * m.encoding_dim(), 0.1f),
+      out(static_cast<size_t>(n) * 16), scratch(m.density_mlp().ScratchSize(n));
   for (auto _ : state) {
     m.density_mlp().Forward(m.density_params(), in.data(), n, out.data(), scratch.data());
     benchmark::DoNotOptimize(out.data());
@@ -94,8 +100,8 @@ BENCHMARK(BM_DensityMlp)->Arg(2048);
 void BM_ColorMlp(benchmark::State& state) {
   const NerfModel& m = RandomModel();
   const int n = static_cast<int>(state.range(0));
-  std::vector<float> in(static_cast<size_t>(n) * m.color_in_dim(), 0.1f), out(static_cast<size_t>(n) * 3),
-      scratch(m.color_mlp().ScratchSize(n));
+  std::vector<float> in(static_cast<size_t>(n) * m.color_in_dim(), 0.1f),
+      out(static_cast<size_t>(n) * 3), scratch(m.color_mlp().ScratchSize(n));
   for (auto _ : state) {
     m.color_mlp().Forward(m.color_params(), in.data(), n, out.data(), scratch.data());
     benchmark::DoNotOptimize(out.data());
@@ -128,7 +134,8 @@ BenchMap* LoadOrTrain() {
         o->train.progress = true;
         auto report = BuildNerfMap(m->dir, *o, nullptr);
         if (!report.ok()) {
-          std::fprintf(stderr, "training the benchmark map failed: %s\n", report.status().ToString().c_str());
+          std::fprintf(stderr, "training the benchmark map failed: %s\n",
+                       report.status().ToString().c_str());
           return nullptr;
         }
       }
@@ -161,15 +168,17 @@ void BM_Render(benchmark::State& state) {
   // The bake is made once per process (as load_map does once per map).
   static std::unique_ptr<BakedField> baked;
   if (baked_mode && !baked) {
-    auto b = BakedField::Bake(map->field, options->render.bake_subdivision, options->render.bake_min_alpha,
-                              options->render.step_scale, &pool, options->render.bake_max_mb);
+    auto b = BakedField::Bake(map->field, options->render.bake_subdivision,
+                              options->render.bake_min_alpha, options->render.step_scale, &pool,
+                              options->render.bake_max_mb);
     if (!b.ok()) {
       state.SkipWithError(b.status().ToString().c_str());
       return;
     }
     baked = std::make_unique<BakedField>(std::move(*b));
     std::fprintf(stderr, "baked %d bricks x %d^3 (%.1f MB) in %.2f s\n", baked->stats().bricks,
-                 baked->stats().subdivision, baked->stats().bytes / 1048576.0, baked->stats().seconds);
+                 baked->stats().subdivision, baked->stats().bytes / 1048576.0,
+                 baked->stats().seconds);
   }
   RenderedImage img;
   RenderTiming sum;
@@ -180,8 +189,9 @@ void BM_Render(benchmark::State& state) {
     const Keyframe& f = frames_list[(k++ * 7) % frames_list.size()];
     const Camera cam = f.camera.Resized(w, h);
     RenderTiming t;
-    const Status st = baked_mode ? renderer.RenderBaked(*baked, f.T_map_cam, cam, options->render, &img, &t)
-                                 : renderer.Render(map->field, f.T_map_cam, cam, options->render, &img, &t);
+    const Status st =
+        baked_mode ? renderer.RenderBaked(*baked, f.T_map_cam, cam, options->render, &img, &t)
+                   : renderer.Render(map->field, f.T_map_cam, cam, options->render, &img, &t);
     if (!st.ok()) {
       state.SkipWithError("render failed");
       return;
@@ -219,7 +229,9 @@ BENCHMARK(BM_Render)
     ->UseRealTime()
     ->Repetitions(5)
     ->ReportAggregatesOnly(true)
-    ->ComputeStatistics("min", [](const std::vector<double>& v) { return *std::min_element(v.begin(), v.end()); });
+    ->ComputeStatistics("min", [](const std::vector<double>& v) {
+      return *std::min_element(v.begin(), v.end());
+    });
 
 }  // namespace
 }  // namespace nerfvins::nerf

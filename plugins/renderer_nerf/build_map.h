@@ -18,7 +18,7 @@ struct BuildReport {
   double train_seconds = 0;
   bool stopped_by_time = false;
   int train_frames = 0;
-  EvalResult heldout;           ///< frames = 0 when nothing was held out
+  EvalResult heldout;  ///< frames = 0 when nothing was held out
   double eval_seconds = 0;
   double occupied_fraction = 0;
   double final_batch_psnr = 0;
@@ -32,6 +32,7 @@ struct BuildReport {
   std::string BriefReport() const;
 };
 
-Result<BuildReport> BuildNerfMap(const std::string& map_dir, const NerfOptions& options, const ProgressFn& progress);
+Result<BuildReport> BuildNerfMap(const std::string& map_dir, const NerfOptions& options,
+                                 const ProgressFn& progress);
 
 }  // namespace nerfvins::nerf

@@ -24,7 +24,8 @@ inline float CellExitDist(const float p[3], const float inv_d[3], const int c[3]
   float best = std::numeric_limits<float>::max();
   for (int a = 0; a < 3; ++a) {
     if (!std::isfinite(inv_d[a])) continue;
-    const float bound = (inv_d[a] > 0.0f ? static_cast<float>(c[a] + 1) : static_cast<float>(c[a])) * size;
+    const float bound =
+        (inv_d[a] > 0.0f ? static_cast<float>(c[a] + 1) : static_cast<float>(c[a])) * size;
     best = std::min(best, (bound - p[a]) * inv_d[a]);
   }
   return std::max(best, 0.0f);
@@ -57,8 +58,9 @@ struct FieldRenderer::Worker {
   std::vector<float> pos, ts, dts, sigma;
   std::vector<int> sample_ray;  // ray slot of each sample
   std::vector<int> first;       // first sample of each live ray this round
-  std::vector<float> hidden, hidden_sel, w_logit;  // density-MLP hidden layer (all / colour samples)
-  std::vector<int> color_idx;   // samples that get a colour
+  std::vector<float> hidden, hidden_sel,
+      w_logit;                 // density-MLP hidden layer (all / colour samples)
+  std::vector<int> color_idx;  // samples that get a colour
   std::vector<float> color_w;
   EvalBuffers buf;
   RenderTiming timing;
@@ -67,13 +69,15 @@ struct FieldRenderer::Worker {
 std::string RenderTiming::ToString() const {
   char s[512];
   std::snprintf(s, sizeof(s),
-                "wall %.2f ms | cpu: march %.2f, encode %.2f, density mlp %.2f, colour mlp %.2f, composite %.2f, baked %.2f ms"
-                " | rays %lld (hit %lld), samples %lld density / %lld colour (%.2f / %.2f per hit ray), rounds %lld",
+                "wall %.2f ms | cpu: march %.2f, encode %.2f, density mlp %.2f, colour mlp %.2f, "
+                "composite %.2f, baked %.2f ms"
+                " | rays %lld (hit %lld), samples %lld density / %lld colour (%.2f / %.2f per hit "
+                "ray), rounds %lld",
                 wall_ms, march_ms, encode_ms, density_mlp_ms, color_mlp_ms, composite_ms, lookup_ms,
                 static_cast<long long>(rays), static_cast<long long>(rays_hit),
                 static_cast<long long>(density_samples), static_cast<long long>(color_samples),
-                rays_hit ? double(density_samples) / rays_hit : 0.0, rays_hit ? double(color_samples) / rays_hit : 0.0,
-                static_cast<long long>(rounds));
+                rays_hit ? double(density_samples) / rays_hit : 0.0,
+                rays_hit ? double(color_samples) / rays_hit : 0.0, static_cast<long long>(rounds));
   return s;
 }
 
@@ -81,11 +85,12 @@ FieldRenderer::FieldRenderer(ThreadPool* pool) : pool_(pool) {}
 FieldRenderer::~FieldRenderer() = default;
 
 Status FieldRenderer::Render(const NerfField& field, const SE3d& T_map_cam, const Camera& camera,
-                             const RenderOptions& options, RenderedImage* out, RenderTiming* timing) {
+                             const RenderOptions& options, RenderedImage* out,
+                             RenderTiming* timing) {
   const auto t_start = Clock::now();
   if (camera.width() <= 0 || camera.height() <= 0)
-    return InvalidArgumentError("render: camera has no size (" + std::to_string(camera.width()) + "x" +
-                                std::to_string(camera.height()) + ")");
+    return InvalidArgumentError("render: camera has no size (" + std::to_string(camera.width()) +
+                                "x" + std::to_string(camera.height()) + ")");
   if (!T_map_cam.p().allFinite() || !T_map_cam.q().coeffs().allFinite())
     return InvalidArgumentError("render: pose is not finite");
   double setup_ms = 0;
@@ -103,7 +108,8 @@ Status FieldRenderer::Render(const NerfField& field, const SE3d& T_map_cam, cons
   out->opacity.resize(num_pixels);
 
   const int num_threads = pool_->num_threads();
-  while (static_cast<int>(workers_.size()) < num_threads) workers_.push_back(std::make_unique<Worker>());
+  while (static_cast<int>(workers_.size()) < num_threads)
+    workers_.push_back(std::make_unique<Worker>());
   for (auto& w : workers_) w->timing = RenderTiming();
 
   const int tile = options.tile_rays;
@@ -113,7 +119,8 @@ Status FieldRenderer::Render(const NerfField& field, const SE3d& T_map_cam, cons
   const Vec3 forward = R.col(2);
   MarchParams mp = field.march_params();
   mp.step_factor = static_cast<float>(options.step_scale);
-  const float bg[3] = {static_cast<float>(options.background[0]), static_cast<float>(options.background[1]),
+  const float bg[3] = {static_cast<float>(options.background[0]),
+                       static_cast<float>(options.background[1]),
                        static_cast<float>(options.background[2])};
   const float min_T = static_cast<float>(options.min_transmittance);
   const float min_w = static_cast<float>(options.min_color_weight);
@@ -169,7 +176,8 @@ Status FieldRenderer::Render(const NerfField& field, const SE3d& T_map_cam, cons
         if (ok) {
           r.t = r.ray.t_near;
           // View direction in the map, the colour network's input.
-          SphericalHarmonics16(static_cast<float>(d.x()), static_cast<float>(d.y()), static_cast<float>(d.z()), r.sh);
+          SphericalHarmonics16(static_cast<float>(d.x()), static_cast<float>(d.y()),
+                               static_cast<float>(d.z()), r.sh);
         }
       }
       if (ok) {
@@ -201,7 +209,8 @@ Status FieldRenderer::Render(const NerfField& field, const SE3d& T_map_cam, cons
       for (size_t a = 0; a < wk.alive.size(); ++a) {
         RayState& r = wk.rays[wk.alive[a]];
         first[a] = n;
-        const int m = MarchRay(field.occupancy, r.ray.o, r.ray.d, &r.t, r.ray.t_far, mp, k, &wk.ts[n], &wk.dts[n]);
+        const int m = MarchRay(field.occupancy, r.ray.o, r.ray.d, &r.t, r.ray.t_far, mp, k,
+                               &wk.ts[n], &wk.dts[n]);
         for (int s = n; s < n + m; ++s) {
           const float t = wk.ts[s];
           wk.pos[3 * s + 0] = r.ray.o.x() + t * r.ray.d.x();
@@ -228,7 +237,8 @@ Status FieldRenderer::Render(const NerfField& field, const SE3d& T_map_cam, cons
       // computed below for the samples that get a colour.
       const Mlp& dm = model.density_mlp();
       const int Hd = dm.hidden_dim();
-      if (wk.hidden.size() < static_cast<size_t>(Hd) * n) wk.hidden.resize(static_cast<size_t>(Hd) * n);
+      if (wk.hidden.size() < static_cast<size_t>(Hd) * n)
+        wk.hidden.resize(static_cast<size_t>(Hd) * n);
       DenseForward(model.density_params(), Hd, E, wk.buf.enc.data(), n, wk.hidden.data(), true);
       const float* W_out = model.density_params() + dm.LayerOffset(1);
       wk.w_logit.resize(Hd);
@@ -286,13 +296,14 @@ Status FieldRenderer::Render(const NerfField& field, const SE3d& T_map_cam, cons
       if (nc > 0) {
         // Density-MLP outputs of the colour samples, then the colour input [h ; SH].
         const int Hd = model.density_mlp().hidden_dim();
-        if (wk.hidden_sel.size() < static_cast<size_t>(Hd) * nc) wk.hidden_sel.resize(static_cast<size_t>(Hd) * nc);
+        if (wk.hidden_sel.size() < static_cast<size_t>(Hd) * nc)
+          wk.hidden_sel.resize(static_cast<size_t>(Hd) * nc);
         for (int j = 0; j < nc; ++j) {
           const float* src = wk.hidden.data() + static_cast<size_t>(wk.color_idx[j]) * Hd;
           std::copy(src, src + Hd, wk.hidden_sel.data() + static_cast<size_t>(j) * Hd);
         }
-        DenseForward(model.density_params() + model.density_mlp().LayerOffset(1), D, Hd, wk.hidden_sel.data(), nc,
-                     wk.buf.dens_out.data(), false);
+        DenseForward(model.density_params() + model.density_mlp().LayerOffset(1), D, Hd,
+                     wk.hidden_sel.data(), nc, wk.buf.dens_out.data(), false);
         float* cin = wk.buf.color_in.data();
         for (int j = 0; j < nc; ++j) {
           const int s = wk.color_idx[j];
@@ -302,7 +313,8 @@ Status FieldRenderer::Render(const NerfField& field, const SE3d& T_map_cam, cons
           const RayState& r = wk.rays[wk.alive[wk.sample_ray[s]]];
           std::copy(r.sh, r.sh + kShCoefficients, dst + D);
         }
-        model.color_mlp().Forward(model.color_params(), cin, nc, wk.buf.rgb.data(), wk.buf.scratch.data());
+        model.color_mlp().Forward(model.color_params(), cin, nc, wk.buf.rgb.data(),
+                                  wk.buf.scratch.data());
         for (int j = 0; j < nc; ++j) {
           const int s = wk.color_idx[j];
           RayState& r = wk.rays[wk.alive[wk.sample_ray[s]]];
@@ -355,17 +367,19 @@ Status FieldRenderer::Render(const NerfField& field, const SE3d& T_map_cam, cons
   }
   total.setup_ms = setup_ms;
   total.wall_ms = Ms(t_start, Clock::now());
-  if (options.log_timing) std::fprintf(stderr, "[nerf] render %dx%d: %s\n", W, H, total.ToString().c_str());
+  if (options.log_timing)
+    std::fprintf(stderr, "[nerf] render %dx%d: %s\n", W, H, total.ToString().c_str());
   if (timing) *timing = total;
   return Status::Ok();
 }
 
-Status FieldRenderer::RenderBaked(const BakedField& baked, const SE3d& T_map_cam, const Camera& camera,
-                                  const RenderOptions& options, RenderedImage* out, RenderTiming* timing) {
+Status FieldRenderer::RenderBaked(const BakedField& baked, const SE3d& T_map_cam,
+                                  const Camera& camera, const RenderOptions& options,
+                                  RenderedImage* out, RenderTiming* timing) {
   const auto t_start = Clock::now();
   if (camera.width() <= 0 || camera.height() <= 0)
-    return InvalidArgumentError("render: camera has no size (" + std::to_string(camera.width()) + "x" +
-                                std::to_string(camera.height()) + ")");
+    return InvalidArgumentError("render: camera has no size (" + std::to_string(camera.width()) +
+                                "x" + std::to_string(camera.height()) + ")");
   if (!T_map_cam.p().allFinite() || !T_map_cam.q().coeffs().allFinite())
     return InvalidArgumentError("render: pose is not finite");
   double setup_ms = 0;
@@ -382,12 +396,14 @@ Status FieldRenderer::RenderBaked(const BakedField& baked, const SE3d& T_map_cam
   out->depth.resize(num_pixels);
   out->opacity.resize(num_pixels);
   const int num_threads = pool_->num_threads();
-  while (static_cast<int>(workers_.size()) < num_threads) workers_.push_back(std::make_unique<Worker>());
+  while (static_cast<int>(workers_.size()) < num_threads)
+    workers_.push_back(std::make_unique<Worker>());
   for (auto& w : workers_) w->timing = RenderTiming();
 
   // Square tiles of about tile_rays pixels: neighbouring rays cross the same
   // bricks, so a square tile reuses more of them from the cache than a strip.
-  const int side = std::max(4, static_cast<int>(std::lround(std::sqrt(static_cast<double>(options.tile_rays)))));
+  const int side =
+      std::max(4, static_cast<int>(std::lround(std::sqrt(static_cast<double>(options.tile_rays)))));
   const int tiles_x = (W + side - 1) / side, tiles_y = (H + side - 1) / side;
   const int num_tiles = tiles_x * tiles_y;
   const Mat3 R = T_map_cam.R();
@@ -396,7 +412,8 @@ Status FieldRenderer::RenderBaked(const BakedField& baked, const SE3d& T_map_cam
   const MarchParams& mp = baked.march_params();
   const SceneSpace& space = baked.space();
   const OccupancyGrid& grid = baked.occupancy();
-  const float bg[3] = {static_cast<float>(options.background[0]), static_cast<float>(options.background[1]),
+  const float bg[3] = {static_cast<float>(options.background[0]),
+                       static_cast<float>(options.background[1]),
                        static_cast<float>(options.background[2])};
   const float min_T = static_cast<float>(options.min_transmittance);
   const bool median_mode = options.depth_mode == "median";
@@ -429,10 +446,13 @@ Status FieldRenderer::RenderBaked(const BakedField& baked, const SE3d& T_map_cam
           const float inv_d[3] = {1.0f / ray.d.x(), 1.0f / ray.d.y(), 1.0f / ray.d.z()};
           float t = ray.t_near;
           while (t < ray.t_far && !terminated) {
-            const float p[3] = {ray.o.x() + t * ray.d.x(), ray.o.y() + t * ray.d.y(), ray.o.z() + t * ray.d.z()};
+            const float p[3] = {ray.o.x() + t * ray.d.x(), ray.o.y() + t * ray.d.y(),
+                                ray.o.z() + t * ray.d.z()};
             int c[3];
-            for (int a = 0; a < 3; ++a) c[a] = std::min(std::max(static_cast<int>(p[a] * Rf), 0), Rg - 1);
-            const int bc[3] = {c[0] / OccupancyGrid::kBlock, c[1] / OccupancyGrid::kBlock, c[2] / OccupancyGrid::kBlock};
+            for (int a = 0; a < 3; ++a)
+              c[a] = std::min(std::max(static_cast<int>(p[a] * Rf), 0), Rg - 1);
+            const int bc[3] = {c[0] / OccupancyGrid::kBlock, c[1] / OccupancyGrid::kBlock,
+                               c[2] / OccupancyGrid::kBlock};
             if (!grid.BlockOccupied(bc[0], bc[1], bc[2])) {
               t += CellExitDist(p, inv_d, bc, block) + eps;
               continue;
@@ -445,7 +465,8 @@ Status FieldRenderer::RenderBaked(const BakedField& baked, const SE3d& T_map_cam
               continue;
             }
             any = true;
-            const float c0[3] = {static_cast<float>(c[0]), static_cast<float>(c[1]), static_cast<float>(c[2])};
+            const float c0[3] = {static_cast<float>(c[0]), static_cast<float>(c[1]),
+                                 static_cast<float>(c[2])};
             do {
               const float dt = mp.StepAt(t);
               ++samples;
@@ -461,8 +482,8 @@ Status FieldRenderer::RenderBaked(const BakedField& baked, const SE3d& T_map_cam
                 rgb[1] += w * col[1];
                 rgb[2] += w * col[2];
                 const float t_mid = t + 0.5f * dt;
-                const float z =
-                    ndc ? space.SampleDepth(ray.o + t_mid * ray.d, origin, forward) : ray.depth_per_t * t_mid;
+                const float z = ndc ? space.SampleDepth(ray.o + t_mid * ray.d, origin, forward)
+                                    : ray.depth_per_t * t_mid;
                 depth_sum += w * z;
                 T -= w;
                 if (!median_set && T < 0.5f) {
@@ -482,7 +503,8 @@ Status FieldRenderer::RenderBaked(const BakedField& baked, const SE3d& T_map_cam
       const float A = terminated ? 1.0f : opacity;
       const float T_bg = terminated ? 0.0f : T;
       const float norm = opacity > 0.0f ? A / opacity : 0.0f;
-      for (int c = 0; c < 3; ++c) out->rgb[3 * p + c] = std::min(1.0f, std::max(0.0f, rgb[c] * norm + T_bg * bg[c]));
+      for (int c = 0; c < 3; ++c)
+        out->rgb[3 * p + c] = std::min(1.0f, std::max(0.0f, rgb[c] * norm + T_bg * bg[c]));
       out->opacity[p] = opacity;
       float depth = 0.0f;
       if (opacity >= min_depth_opacity && opacity > 0.0f)
@@ -507,7 +529,8 @@ Status FieldRenderer::RenderBaked(const BakedField& baked, const SE3d& T_map_cam
   }
   total.setup_ms = setup_ms;
   total.wall_ms = Ms(t_start, Clock::now());
-  if (options.log_timing) std::fprintf(stderr, "[nerf] baked render %dx%d: %s\n", W, H, total.ToString().c_str());
+  if (options.log_timing)
+    std::fprintf(stderr, "[nerf] baked render %dx%d: %s\n", W, H, total.ToString().c_str());
   if (timing) *timing = total;
   return Status::Ok();
 }

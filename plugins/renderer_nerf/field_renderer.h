@@ -51,10 +51,10 @@ struct RenderTiming {
   double composite_ms = 0;    ///< compositing and output
   double lookup_ms = 0;       ///< baked mode: brick lookups + trilinear interpolation
   int64_t rays = 0;
-  int64_t rays_hit = 0;          ///< rays that met at least one occupied cell
-  int64_t density_samples = 0;   ///< samples through the density network
-  int64_t color_samples = 0;     ///< samples through the colour network
-  int64_t rounds = 0;            ///< marching rounds summed over tiles
+  int64_t rays_hit = 0;         ///< rays that met at least one occupied cell
+  int64_t density_samples = 0;  ///< samples through the density network
+  int64_t color_samples = 0;    ///< samples through the colour network
+  int64_t rounds = 0;           ///< marching rounds summed over tiles
   std::string ToString() const;
 };
 
@@ -72,14 +72,15 @@ class FieldRenderer {
   ~FieldRenderer();
 
   /// Renders `field` as seen by `camera` at T_map_cam (OpenCV camera axes).
-  Status Render(const NerfField& field, const SE3d& T_map_cam, const Camera& camera, const RenderOptions& options,
-                RenderedImage* out, RenderTiming* timing = nullptr);
+  Status Render(const NerfField& field, const SE3d& T_map_cam, const Camera& camera,
+                const RenderOptions& options, RenderedImage* out, RenderTiming* timing = nullptr);
 
   /// Renders the baked copy of a field (baked_field.h): the same rays,
   /// marching, compositing and outputs as Render, with the density and colour
   /// of each sample interpolated from the bricks instead of the networks.
   Status RenderBaked(const BakedField& baked, const SE3d& T_map_cam, const Camera& camera,
-                     const RenderOptions& options, RenderedImage* out, RenderTiming* timing = nullptr);
+                     const RenderOptions& options, RenderedImage* out,
+                     RenderTiming* timing = nullptr);
 
  private:
   struct Worker;

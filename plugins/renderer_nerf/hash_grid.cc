@@ -54,7 +54,8 @@ inline void CellCorners(const HashGridLevel& lv, uint32_t mask, const float* x, 
     hy[1] = (v0[1] + 1) * kPrime1;
     hz[0] = v0[2] * kPrime2;
     hz[1] = (v0[2] + 1) * kPrime2;
-    for (int c = 0; c < 8; ++c) cell->row[c] = (hx[c & 1] ^ hy[(c >> 1) & 1] ^ hz[(c >> 2) & 1]) & mask;
+    for (int c = 0; c < 8; ++c)
+      cell->row[c] = (hx[c & 1] ^ hy[(c >> 1) & 1] ^ hz[(c >> 2) & 1]) & mask;
   }
   const float fx = cell->frac[0], fy = cell->frac[1], fz = cell->frac[2];
   const float wx[2] = {1.0f - fx, fx}, wy[2] = {1.0f - fy, fy}, wz[2] = {1.0f - fz, fz};
@@ -62,8 +63,8 @@ inline void CellCorners(const HashGridLevel& lv, uint32_t mask, const float* x, 
 }
 
 template <int F>
-void EncodeLevelT(const HashGridLevel& lv, uint32_t mask, const float* table, const float* xyz, int n,
-                  float* out, int out_stride) {
+void EncodeLevelT(const HashGridLevel& lv, uint32_t mask, const float* table, const float* xyz,
+                  int n, float* out, int out_stride) {
   Cell cell;
   for (int i = 0; i < n; ++i) {
     CellCorners(lv, mask, xyz + 3 * i, &cell);
@@ -78,8 +79,9 @@ void EncodeLevelT(const HashGridLevel& lv, uint32_t mask, const float* table, co
 }
 
 template <int F>
-void BackwardLevelT(const HashGridLevel& lv, uint32_t mask, const float* xyz, const float* d_out, int n,
-                    int d_stride, float* grad, uint8_t* flag, std::vector<uint32_t>* touched) {
+void BackwardLevelT(const HashGridLevel& lv, uint32_t mask, const float* xyz, const float* d_out,
+                    int n, int d_stride, float* grad, uint8_t* flag,
+                    std::vector<uint32_t>* touched) {
   Cell cell;
   for (int i = 0; i < n; ++i) {
     const float* g = d_out + static_cast<size_t>(i) * d_stride;
@@ -103,7 +105,8 @@ void BackwardLevelT(const HashGridLevel& lv, uint32_t mask, const float* xyz, co
 
 Result<HashGrid> HashGrid::Create(const HashGridOptions& o) {
   if (o.levels < 1 || o.levels > 32)
-    return InvalidArgumentError("model.grid.levels must be in [1, 32], got " + std::to_string(o.levels));
+    return InvalidArgumentError("model.grid.levels must be in [1, 32], got " +
+                                std::to_string(o.levels));
   if (o.features_per_level != 1 && o.features_per_level != 2 && o.features_per_level != 4 &&
       o.features_per_level != 8)
     return InvalidArgumentError("model.grid.features_per_level must be 1, 2, 4 or 8, got " +
@@ -112,8 +115,9 @@ Result<HashGrid> HashGrid::Create(const HashGridOptions& o) {
     return InvalidArgumentError("model.grid.log2_table_size must be in [10, 24], got " +
                                 std::to_string(o.log2_table_size));
   if (o.base_resolution < 2 || o.max_resolution < o.base_resolution || o.max_resolution > 65536)
-    return InvalidArgumentError("model.grid: need 2 <= base_resolution <= max_resolution <= 65536, got " +
-                                std::to_string(o.base_resolution) + " and " + std::to_string(o.max_resolution));
+    return InvalidArgumentError(
+        "model.grid: need 2 <= base_resolution <= max_resolution <= 65536, got " +
+        std::to_string(o.base_resolution) + " and " + std::to_string(o.max_resolution));
   HashGrid g;
   g.options_ = o;
   g.growth_ = o.levels > 1 ? std::exp((std::log(static_cast<double>(o.max_resolution)) -
@@ -126,8 +130,8 @@ Result<HashGrid> HashGrid::Create(const HashGridOptions& o) {
     HashGridLevel lv;
     // A tiny epsilon keeps N_l = N_max exactly at the last level despite rounding.
     lv.resolution = static_cast<int>(std::floor(o.base_resolution * std::pow(g.growth_, l) + 1e-6));
-    const uint64_t vertices = static_cast<uint64_t>(lv.resolution + 1) * (lv.resolution + 1) *
-                              (lv.resolution + 1);
+    const uint64_t vertices =
+        static_cast<uint64_t>(lv.resolution + 1) * (lv.resolution + 1) * (lv.resolution + 1);
     lv.dense = vertices <= table;
     lv.size = static_cast<uint32_t>(lv.dense ? vertices : table);
     lv.offset = offset;
@@ -160,12 +164,21 @@ void HashGrid::EncodeLevel(int l, const float* xyz, int n, float* out, int out_s
   const int F = features_per_level();
   const float* table = params_.data() + lv.offset * F;
   float* o = out + l * F;
-  if (F == 2 && EncodeLevelF2Simd(lv.resolution, lv.dense, mask, table, xyz, n, o, out_stride)) return;
+  if (F == 2 && EncodeLevelF2Simd(lv.resolution, lv.dense, mask, table, xyz, n, o, out_stride))
+    return;
   switch (F) {
-    case 1: EncodeLevelT<1>(lv, mask, table, xyz, n, o, out_stride); break;
-    case 2: EncodeLevelT<2>(lv, mask, table, xyz, n, o, out_stride); break;
-    case 4: EncodeLevelT<4>(lv, mask, table, xyz, n, o, out_stride); break;
-    default: EncodeLevelT<8>(lv, mask, table, xyz, n, o, out_stride); break;
+    case 1:
+      EncodeLevelT<1>(lv, mask, table, xyz, n, o, out_stride);
+      break;
+    case 2:
+      EncodeLevelT<2>(lv, mask, table, xyz, n, o, out_stride);
+      break;
+    case 4:
+      EncodeLevelT<4>(lv, mask, table, xyz, n, o, out_stride);
+      break;
+    default:
+      EncodeLevelT<8>(lv, mask, table, xyz, n, o, out_stride);
+      break;
   }
 }
 
@@ -176,10 +189,18 @@ void HashGrid::EncodeLevelScalar(int l, const float* xyz, int n, float* out, int
   const float* table = params_.data() + lv.offset * F;
   float* o = out + l * F;
   switch (F) {
-    case 1: EncodeLevelT<1>(lv, mask, table, xyz, n, o, out_stride); break;
-    case 2: EncodeLevelT<2>(lv, mask, table, xyz, n, o, out_stride); break;
-    case 4: EncodeLevelT<4>(lv, mask, table, xyz, n, o, out_stride); break;
-    default: EncodeLevelT<8>(lv, mask, table, xyz, n, o, out_stride); break;
+    case 1:
+      EncodeLevelT<1>(lv, mask, table, xyz, n, o, out_stride);
+      break;
+    case 2:
+      EncodeLevelT<2>(lv, mask, table, xyz, n, o, out_stride);
+      break;
+    case 4:
+      EncodeLevelT<4>(lv, mask, table, xyz, n, o, out_stride);
+      break;
+    default:
+      EncodeLevelT<8>(lv, mask, table, xyz, n, o, out_stride);
+      break;
   }
 }
 
@@ -202,8 +223,8 @@ void HashGrid::EncodeHalf(const float* xyz, int n, float* out, int out_stride) c
   const uint32_t mask = (1u << options_.log2_table_size) - 1u;
   for (int l = 0; l < num_levels(); ++l) {
     const HashGridLevel& lv = levels_[l];
-    if (!EncodeLevelF2HalfSimd(lv.resolution, lv.dense, mask, half_.data() + lv.offset * 2, xyz, n, out + l * 2,
-                               out_stride))
+    if (!EncodeLevelF2HalfSimd(lv.resolution, lv.dense, mask, half_.data() + lv.offset * 2, xyz, n,
+                               out + l * 2, out_stride))
       EncodeLevel(l, xyz, n, out, out_stride);
   }
 }
@@ -247,8 +268,8 @@ void HashGrid::InitGradient(HashGridGradient* g) const {
   g->touched.assign(num_levels(), {});
 }
 
-void HashGrid::AccumulateGradientLevel(int l, const float* xyz, const float* d_out, int n, int d_stride,
-                                       HashGridGradient* g) const {
+void HashGrid::AccumulateGradientLevel(int l, const float* xyz, const float* d_out, int n,
+                                       int d_stride, HashGridGradient* g) const {
   const HashGridLevel& lv = levels_[l];
   const uint32_t mask = (1u << options_.log2_table_size) - 1u;
   const int F = features_per_level();
@@ -257,10 +278,18 @@ void HashGrid::AccumulateGradientLevel(int l, const float* xyz, const float* d_o
   std::vector<uint32_t>* touched = &g->touched[l];
   const float* d = d_out + l * F;
   switch (F) {
-    case 1: BackwardLevelT<1>(lv, mask, xyz, d, n, d_stride, grad, flag, touched); break;
-    case 2: BackwardLevelT<2>(lv, mask, xyz, d, n, d_stride, grad, flag, touched); break;
-    case 4: BackwardLevelT<4>(lv, mask, xyz, d, n, d_stride, grad, flag, touched); break;
-    default: BackwardLevelT<8>(lv, mask, xyz, d, n, d_stride, grad, flag, touched); break;
+    case 1:
+      BackwardLevelT<1>(lv, mask, xyz, d, n, d_stride, grad, flag, touched);
+      break;
+    case 2:
+      BackwardLevelT<2>(lv, mask, xyz, d, n, d_stride, grad, flag, touched);
+      break;
+    case 4:
+      BackwardLevelT<4>(lv, mask, xyz, d, n, d_stride, grad, flag, touched);
+      break;
+    default:
+      BackwardLevelT<8>(lv, mask, xyz, d, n, d_stride, grad, flag, touched);
+      break;
   }
 }
 

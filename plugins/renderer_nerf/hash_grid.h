@@ -30,17 +30,17 @@
 namespace nerfvins::nerf {
 
 struct HashGridLevel {
-  int resolution = 0;     ///< N_l
-  bool dense = false;     ///< dense indexing instead of the hash
-  uint32_t size = 0;      ///< table rows of this level
-  uint64_t offset = 0;    ///< first row of this level in the parameter array
+  int resolution = 0;   ///< N_l
+  bool dense = false;   ///< dense indexing instead of the hash
+  uint32_t size = 0;    ///< table rows of this level
+  uint64_t offset = 0;  ///< first row of this level in the parameter array
 };
 
 /// The sparse gradient of the tables: a dense gradient array plus, per level,
 /// the list of rows touched since the last Clear (each row listed once).
 struct HashGridGradient {
-  std::vector<float> grad;                    ///< same layout as the parameters
-  std::vector<uint8_t> touched_flag;          ///< one per row
+  std::vector<float> grad;                     ///< same layout as the parameters
+  std::vector<uint8_t> touched_flag;           ///< one per row
   std::vector<std::vector<uint32_t>> touched;  ///< per level: row indices within the level
 };
 

@@ -117,7 +117,8 @@ TEST(HashGrid, TableGradientMatchesNumerical) {
   for (auto& v : G) v = 2.f * u(rng) - 1.f;
   HashGridGradient grad;
   g.InitGradient(&grad);
-  for (int l = 0; l < g.num_levels(); ++l) g.AccumulateGradientLevel(l, xyz.data(), G.data(), n, D, &grad);
+  for (int l = 0; l < g.num_levels(); ++l)
+    g.AccumulateGradientLevel(l, xyz.data(), G.data(), n, D, &grad);
 
   std::set<uint64_t> touched_rows;
   for (int l = 0; l < g.num_levels(); ++l) {
@@ -162,7 +163,8 @@ TEST(HashGrid, SimdEncodingMatchesScalar) {
         g.EncodeLevel(l, xyz.data(), n, a.data(), g.output_dim());
         g.EncodeLevelScalar(l, xyz.data(), n, b.data(), g.output_dim());
       }
-      for (int i = 0; i < g.output_dim() * n; ++i) ASSERT_NEAR(a[i], b[i], 1e-5f) << "n " << n << " i " << i;
+      for (int i = 0; i < g.output_dim() * n; ++i)
+        ASSERT_NEAR(a[i], b[i], 1e-5f) << "n " << n << " i " << i;
     }
   }
 }
@@ -198,7 +200,8 @@ TEST(HashGrid, RejectsBadOptions) {
 
 TEST(HashGrid, OutOfCubeInputsAreClamped) {
   const HashGrid g = SmallGrid();
-  const float inside[3] = {1.f, 0.f, 1.f}, outside[3] = {1.5f, -2.f, 7.f}, nan[3] = {NAN, 0.5f, 0.5f};
+  const float inside[3] = {1.f, 0.f, 1.f}, outside[3] = {1.5f, -2.f, 7.f},
+              nan[3] = {NAN, 0.5f, 0.5f};
   std::vector<float> a(g.output_dim()), b(g.output_dim()), c(g.output_dim());
   g.Encode(inside, 1, a.data(), g.output_dim());
   g.Encode(outside, 1, b.data(), g.output_dim());

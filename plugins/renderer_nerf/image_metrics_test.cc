@@ -12,8 +12,9 @@ cv::Mat Pattern(int w, int h) {
   cv::Mat m(h, w, CV_32FC3);
   for (int y = 0; y < h; ++y)
     for (int x = 0; x < w; ++x)
-      m.at<cv::Vec3f>(y, x) = cv::Vec3f(0.5f + 0.4f * std::sin(0.3f * x), 0.5f + 0.4f * std::cos(0.2f * y),
-                                        ((x / 4 + y / 4) % 2) ? 0.8f : 0.2f);
+      m.at<cv::Vec3f>(y, x) =
+          cv::Vec3f(0.5f + 0.4f * std::sin(0.3f * x), 0.5f + 0.4f * std::cos(0.2f * y),
+                    ((x / 4 + y / 4) % 2) ? 0.8f : 0.2f);
   return m;
 }
 
@@ -39,7 +40,8 @@ TEST(ImageMetrics, SsimIdentityAndDegradation) {
   EXPECT_NEAR(Ssim(a, blurred), Ssim(blurred, a), 1e-12);
   // A constant shift of the mean only changes the luminance term:
   // l = (2 mu_x mu_y + C1) / (mu_x^2 + mu_y^2 + C1) on flat images.
-  const cv::Mat flat(20, 20, CV_32FC3, cv::Scalar::all(0.5)), flat2(20, 20, CV_32FC3, cv::Scalar::all(0.6));
+  const cv::Mat flat(20, 20, CV_32FC3, cv::Scalar::all(0.5)),
+      flat2(20, 20, CV_32FC3, cv::Scalar::all(0.6));
   const double C1 = 1e-4;
   EXPECT_NEAR(Ssim(flat, flat2), (2 * 0.5 * 0.6 + C1) / (0.25 + 0.36 + C1), 1e-6);
 }

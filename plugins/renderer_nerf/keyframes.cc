@@ -28,7 +28,8 @@ Status GetNumber(const json& obj, const std::string& key, const std::string& whe
     if (required) return InvalidArgumentError(where + ": missing key '" + key + "'");
     return Status::Ok();
   }
-  if (!it->is_number()) return InvalidArgumentError(where + "." + key + ": expected a number, found " + it->dump());
+  if (!it->is_number())
+    return InvalidArgumentError(where + "." + key + ": expected a number, found " + it->dump());
   *out = it->get<double>();
   if (!std::isfinite(*out)) return InvalidArgumentError(where + "." + key + ": must be finite");
   return Status::Ok();
@@ -56,7 +57,8 @@ Status ReadIntrinsics(const json& obj, const std::string& where, bool required, 
   const char* keys_radtan[4] = {"k1", "k2", "p1", "p2"};
   const char* keys_fisheye[4] = {"k1", "k2", "k3", "k4"};
   for (int i = 0; i < 4; ++i)
-    NV_RETURN_IF_ERROR(GetNumber(obj, fisheye ? keys_fisheye[i] : keys_radtan[i], where, &in->d[i], false));
+    NV_RETURN_IF_ERROR(
+        GetNumber(obj, fisheye ? keys_fisheye[i] : keys_radtan[i], where, &in->d[i], false));
   return Status::Ok();
 }
 
@@ -72,12 +74,12 @@ Result<Camera> MakeCamera(const Intrinsics& in, const std::string& where) {
     return InvalidArgumentError(where + ".camera_model: '" + in.model +
                                 "' is not supported (PINHOLE, OPENCV, OPENCV_FISHEYE)");
   }
-  if (in.w != std::floor(in.w) || in.h != std::floor(in.h) || in.w < 1 || in.h < 1 || in.w > 16384 ||
-      in.h > 16384)
-    return InvalidArgumentError(where + ": w and h must be positive integers, got " + std::to_string(in.w) + " x " +
-                                std::to_string(in.h));
-  auto cam = Camera::Create(static_cast<int>(in.w), static_cast<int>(in.h), in.fl_x, in.fl_y, in.cx, in.cy, model,
-                            Vec4(in.d[0], in.d[1], in.d[2], in.d[3]));
+  if (in.w != std::floor(in.w) || in.h != std::floor(in.h) || in.w < 1 || in.h < 1 ||
+      in.w > 16384 || in.h > 16384)
+    return InvalidArgumentError(where + ": w and h must be positive integers, got " +
+                                std::to_string(in.w) + " x " + std::to_string(in.h));
+  auto cam = Camera::Create(static_cast<int>(in.w), static_cast<int>(in.h), in.fl_x, in.fl_y, in.cx,
+                            in.cy, model, Vec4(in.d[0], in.d[1], in.d[2], in.d[3]));
   if (!cam.ok()) return cam.status().WithContext(where);
   return cam;
 }
@@ -90,19 +92,22 @@ Status ReadMatrix4(const json& obj, const std::string& where, Mat4* out) {
     return InvalidArgumentError(where + ".transform_matrix: expected 4 rows of 4 numbers");
   for (int r = 0; r < 4; ++r) {
     if (!m[r].is_array() || m[r].size() != 4)
-      return InvalidArgumentError(where + ".transform_matrix[" + std::to_string(r) + "]: expected 4 numbers");
+      return InvalidArgumentError(where + ".transform_matrix[" + std::to_string(r) +
+                                  "]: expected 4 numbers");
     for (int c = 0; c < 4; ++c) {
       if (!m[r][c].is_number())
-        return InvalidArgumentError(where + ".transform_matrix[" + std::to_string(r) + "][" + std::to_string(c) +
-                                    "]: expected a number");
+        return InvalidArgumentError(where + ".transform_matrix[" + std::to_string(r) + "][" +
+                                    std::to_string(c) + "]: expected a number");
       (*out)(r, c) = m[r][c].get<double>();
     }
   }
   if (!out->allFinite()) return InvalidArgumentError(where + ".transform_matrix: not finite");
   const Mat3 R = out->block<3, 3>(0, 0);
   if ((R.transpose() * R - Mat3::Identity()).norm() > 1e-3 || R.determinant() < 0.0)
-    return InvalidArgumentError(where + ".transform_matrix: the rotation block is not a rotation (scaled or "
-                                        "reflected matrices are not supported)");
+    return InvalidArgumentError(
+        where +
+        ".transform_matrix: the rotation block is not a rotation (scaled or "
+        "reflected matrices are not supported)");
   return Status::Ok();
 }
 
@@ -119,7 +124,8 @@ Result<KeyframeSet> LoadKeyframes(const std::string& map_dir, bool load_images) 
   } catch (const json::exception& e) {
     return InvalidArgumentError(name + ": invalid JSON: " + e.what());
   }
-  if (!root.is_object()) return InvalidArgumentError(name + ": expected a JSON object at the top level");
+  if (!root.is_object())
+    return InvalidArgumentError(name + ": expected a JSON object at the top level");
 
   KeyframeSet set;
   set.map_dir = map_dir;
@@ -131,10 +137,12 @@ Result<KeyframeSet> LoadKeyframes(const std::string& map_dir, bool load_images) 
     const json& b = *it;
     auto read3 = [&](const char* key, Vec3* v) -> Status {
       if (!b.is_object() || !b.contains(key) || !b[key].is_array() || b[key].size() != 3)
-        return InvalidArgumentError(name + ": nerfvins_scene_bounds." + key + ": expected 3 numbers");
+        return InvalidArgumentError(name + ": nerfvins_scene_bounds." + key +
+                                    ": expected 3 numbers");
       for (int i = 0; i < 3; ++i) {
         if (!b[key][i].is_number())
-          return InvalidArgumentError(name + ": nerfvins_scene_bounds." + key + ": expected 3 numbers");
+          return InvalidArgumentError(name + ": nerfvins_scene_bounds." + key +
+                                      ": expected 3 numbers");
         (*v)[i] = b[key][i].get<double>();
       }
       return Status::Ok();
@@ -142,7 +150,8 @@ Result<KeyframeSet> LoadKeyframes(const std::string& map_dir, bool load_images) 
     NV_RETURN_IF_ERROR(read3("min", &set.scene_bounds_min));
     NV_RETURN_IF_ERROR(read3("max", &set.scene_bounds_max));
     if (!((set.scene_bounds_max - set.scene_bounds_min).minCoeff() > 0.0))
-      return InvalidArgumentError(name + ": nerfvins_scene_bounds: max must exceed min on every axis");
+      return InvalidArgumentError(name +
+                                  ": nerfvins_scene_bounds: max must exceed min on every axis");
     set.has_scene_bounds = true;
   }
 
@@ -157,9 +166,11 @@ Result<KeyframeSet> LoadKeyframes(const std::string& map_dir, bool load_images) 
     Keyframe kf;
     kf.index = static_cast<int>(i);
     auto fp = f.find("file_path");
-    if (fp == f.end() || !fp->is_string()) return InvalidArgumentError(where + ": missing key 'file_path' (a string)");
+    if (fp == f.end() || !fp->is_string())
+      return InvalidArgumentError(where + ": missing key 'file_path' (a string)");
     kf.file_path = fp->get<std::string>();
-    if (auto ts = f.find("timestamp_ns"); ts != f.end() && ts->is_number_integer()) kf.timestamp_ns = ts->get<int64_t>();
+    if (auto ts = f.find("timestamp_ns"); ts != f.end() && ts->is_number_integer())
+      kf.timestamp_ns = ts->get<int64_t>();
     Mat4 T;
     NV_RETURN_IF_ERROR(ReadMatrix4(f, where, &T));
     kf.T_map_cam = SE3d(Mat4(T * GlToCv()));
@@ -171,14 +182,17 @@ Result<KeyframeSet> LoadKeyframes(const std::string& map_dir, bool load_images) 
       if (img_path.is_relative()) img_path = fs::path(map_dir) / img_path;
       std::error_code ec;
       if (!fs::exists(img_path, ec))
-        return NotFoundError(where + ".file_path: image '" + img_path.string() + "' does not exist");
+        return NotFoundError(where + ".file_path: image '" + img_path.string() +
+                             "' does not exist");
       cv::Mat bgr = cv::imread(img_path.string(), cv::IMREAD_COLOR);
-      if (bgr.empty()) return InvalidArgumentError(where + ".file_path: cannot decode image '" + img_path.string() + "'");
+      if (bgr.empty())
+        return InvalidArgumentError(where + ".file_path: cannot decode image '" +
+                                    img_path.string() + "'");
       if (bgr.cols != kf.camera.width() || bgr.rows != kf.camera.height())
         return InvalidArgumentError(where + ".file_path: image '" + img_path.string() + "' is " +
                                     std::to_string(bgr.cols) + "x" + std::to_string(bgr.rows) +
-                                    " but the camera is " + std::to_string(kf.camera.width()) + "x" +
-                                    std::to_string(kf.camera.height()));
+                                    " but the camera is " + std::to_string(kf.camera.width()) +
+                                    "x" + std::to_string(kf.camera.height()));
       cv::cvtColor(bgr, kf.rgb, cv::COLOR_BGR2RGB);
     }
     set.frames.push_back(std::move(kf));
@@ -186,13 +200,15 @@ Result<KeyframeSet> LoadKeyframes(const std::string& map_dir, bool load_images) 
   return set;
 }
 
-Status WriteTransformsJson(const std::string& path, const std::vector<Keyframe>& frames, const Vec3* bmin,
-                           const Vec3* bmax) {
+Status WriteTransformsJson(const std::string& path, const std::vector<Keyframe>& frames,
+                           const Vec3* bmin, const Vec3* bmax) {
   if (frames.empty()) return InvalidArgumentError("WriteTransformsJson: no frames");
   const Camera& c = frames[0].camera;
   json root;
   const bool fisheye = c.model() == DistortionModel::kEquidistant;
-  root["camera_model"] = c.model() == DistortionModel::kNone ? "PINHOLE" : fisheye ? "OPENCV_FISHEYE" : "OPENCV";
+  root["camera_model"] = c.model() == DistortionModel::kNone ? "PINHOLE"
+                         : fisheye                           ? "OPENCV_FISHEYE"
+                                                             : "OPENCV";
   root["fl_x"] = c.fx();
   root["fl_y"] = c.fy();
   root["cx"] = c.cx();
@@ -211,7 +227,9 @@ Status WriteTransformsJson(const std::string& path, const std::vector<Keyframe>&
     const Mat4 T = frames[i].T_map_cam.matrix() * GlToCv();
     json m = json::array();
     for (int r = 0; r < 4; ++r) m.push_back({T(r, 0), T(r, 1), T(r, 2), T(r, 3)});
-    json f = {{"file_path", frames[i].file_path}, {"transform_matrix", m}, {"index", static_cast<int>(i)},
+    json f = {{"file_path", frames[i].file_path},
+              {"transform_matrix", m},
+              {"index", static_cast<int>(i)},
               {"timestamp_ns", frames[i].timestamp_ns}};
     list.push_back(f);
   }

@@ -26,7 +26,7 @@ struct Keyframe {
   int64_t timestamp_ns = 0;  ///< 0 if absent
   SE3d T_map_cam;            ///< OpenCV camera axes
   Camera camera;
-  cv::Mat rgb;               ///< CV_8UC3 in R, G, B order (empty if images were not loaded)
+  cv::Mat rgb;  ///< CV_8UC3 in R, G, B order (empty if images were not loaded)
 };
 
 struct KeyframeSet {

@@ -54,7 +54,8 @@ TEST(Keyframes, MissingTransforms) {
   const auto r = LoadKeyframes(dir);
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.status().code(), StatusCode::kNotFound);
-  EXPECT_NE(r.status().message().find("transforms.json"), std::string::npos) << r.status().message();
+  EXPECT_NE(r.status().message().find("transforms.json"), std::string::npos)
+      << r.status().message();
 }
 
 TEST(Keyframes, BadJson) {
@@ -94,19 +95,25 @@ TEST(Keyframes, FieldErrorsNameTheKey) {
   WriteText(dir + "/transforms.json", head + R"({"file_path": "a.png"}]})");
   auto r = LoadKeyframes(dir, false);
   ASSERT_FALSE(r.ok());
-  EXPECT_NE(r.status().message().find("frames[0]: missing key 'transform_matrix'"), std::string::npos)
+  EXPECT_NE(r.status().message().find("frames[0]: missing key 'transform_matrix'"),
+            std::string::npos)
       << r.status().message();
-  WriteText(dir + "/transforms.json",
-            head + R"({"file_path": "a.png", "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,0]]}]})");
+  WriteText(
+      dir + "/transforms.json",
+      head + R"({"file_path": "a.png", "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,0]]}]})");
   r = LoadKeyframes(dir, false);
   ASSERT_FALSE(r.ok());
-  EXPECT_NE(r.status().message().find("transform_matrix"), std::string::npos) << r.status().message();
-  WriteText(dir + "/transforms.json",
-            head + R"({"file_path": "a.png", "transform_matrix": [[2,0,0,0],[0,2,0,0],[0,0,2,0],[0,0,0,1]]}]})");
+  EXPECT_NE(r.status().message().find("transform_matrix"), std::string::npos)
+      << r.status().message();
+  WriteText(
+      dir + "/transforms.json",
+      head +
+          R"({"file_path": "a.png", "transform_matrix": [[2,0,0,0],[0,2,0,0],[0,0,2,0],[0,0,0,1]]}]})");
   r = LoadKeyframes(dir, false);
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.status().message().find("not a rotation"), std::string::npos) << r.status().message();
-  WriteText(dir + "/transforms.json", R"({"cx": 12, "cy": 8, "w": 24, "h": 16, "frames": [{"file_path": "a.png",
+  WriteText(dir + "/transforms.json",
+            R"({"cx": 12, "cy": 8, "w": 24, "h": 16, "frames": [{"file_path": "a.png",
       "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]}]})");
   r = LoadKeyframes(dir, false);
   ASSERT_FALSE(r.ok());

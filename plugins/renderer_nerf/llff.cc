@@ -27,15 +27,18 @@ Result<std::vector<LlffPose>> ReadLlffPoses(const std::string& path) {
   } else if (major == 2 || major == 3) {
     if (data.size() < 12) return InvalidArgumentError(path + ": truncated .npy header");
     header_len = 0;
-    for (int i = 0; i < 4; ++i) header_len |= static_cast<size_t>(static_cast<unsigned char>(data[8 + i])) << (8 * i);
+    for (int i = 0; i < 4; ++i)
+      header_len |= static_cast<size_t>(static_cast<unsigned char>(data[8 + i])) << (8 * i);
     offset = 12;
   } else {
     return InvalidArgumentError(path + ": unsupported .npy version " + std::to_string(major));
   }
-  if (data.size() < offset + header_len) return InvalidArgumentError(path + ": truncated .npy header");
+  if (data.size() < offset + header_len)
+    return InvalidArgumentError(path + ": truncated .npy header");
   const std::string header(data.data() + offset, header_len);
   if (header.find("'descr': '<f8'") == std::string::npos)
-    return InvalidArgumentError(path + ": expected little-endian float64 ('<f8'), header: " + header);
+    return InvalidArgumentError(path +
+                                ": expected little-endian float64 ('<f8'), header: " + header);
   if (header.find("'fortran_order': False") == std::string::npos)
     return InvalidArgumentError(path + ": Fortran-ordered arrays are not supported");
   const size_t sp = header.find("'shape': (");
@@ -43,12 +46,13 @@ Result<std::vector<LlffPose>> ReadLlffPoses(const std::string& path) {
   int rows = 0, cols = 0;
   if (std::sscanf(header.c_str() + sp, "'shape': (%d, %d)", &rows, &cols) != 2 || rows <= 0)
     return InvalidArgumentError(path + ": cannot parse the shape in '" + header + "'");
-  if (cols != 17) return InvalidArgumentError(path + ": expected N x 17 (LLFF poses_bounds), got " +
-                                              std::to_string(rows) + " x " + std::to_string(cols));
+  if (cols != 17)
+    return InvalidArgumentError(path + ": expected N x 17 (LLFF poses_bounds), got " +
+                                std::to_string(rows) + " x " + std::to_string(cols));
   const size_t body = offset + header_len;
   if (data.size() < body + size_t(rows) * cols * 8)
-    return InvalidArgumentError(path + ": truncated data (" + std::to_string(data.size() - body) + " bytes for " +
-                                std::to_string(rows) + " x 17 doubles)");
+    return InvalidArgumentError(path + ": truncated data (" + std::to_string(data.size() - body) +
+                                " bytes for " + std::to_string(rows) + " x 17 doubles)");
   std::vector<LlffPose> poses(rows);
   for (int r = 0; r < rows; ++r) {
     double v[17];
@@ -64,7 +68,8 @@ Result<std::vector<LlffPose>> ReadLlffPoses(const std::string& path) {
     p.near = v[15];
     p.far = v[16];
     for (double x : v)
-      if (!std::isfinite(x)) return InvalidArgumentError(path + ": row " + std::to_string(r) + " is not finite");
+      if (!std::isfinite(x))
+        return InvalidArgumentError(path + ": row " + std::to_string(r) + " is not finite");
   }
   return poses;
 }
@@ -74,7 +79,8 @@ Result<LlffConvertResult> ConvertLlff(const LlffConvertOptions& o) {
                       ReadLlffPoses((fs::path(o.input_dir) / "poses_bounds.npy").string()));
   const fs::path img_dir = fs::path(o.input_dir) / o.image_subdir;
   std::error_code ec;
-  if (!fs::is_directory(img_dir, ec)) return NotFoundError("LLFF image folder '" + img_dir.string() + "' does not exist");
+  if (!fs::is_directory(img_dir, ec))
+    return NotFoundError("LLFF image folder '" + img_dir.string() + "' does not exist");
   std::vector<fs::path> images;
   for (const auto& e : fs::directory_iterator(img_dir)) {
     std::string ext = e.path().extension().string();
@@ -83,8 +89,9 @@ Result<LlffConvertResult> ConvertLlff(const LlffConvertOptions& o) {
   }
   std::sort(images.begin(), images.end());
   if (images.size() != poses.size())
-    return InvalidArgumentError(img_dir.string() + ": " + std::to_string(images.size()) + " images but " +
-                                std::to_string(poses.size()) + " poses in poses_bounds.npy");
+    return InvalidArgumentError(img_dir.string() + ": " + std::to_string(images.size()) +
+                                " images but " + std::to_string(poses.size()) +
+                                " poses in poses_bounds.npy");
   fs::create_directories(fs::path(o.output_dir) / "images", ec);
   if (ec) return InternalError("cannot create '" + o.output_dir + "/images': " + ec.message());
 
@@ -99,11 +106,13 @@ Result<LlffConvertResult> ConvertLlff(const LlffConvertOptions& o) {
       res.width = img.cols;
       res.height = img.rows;
     } else if (img.cols != res.width || img.rows != res.height) {
-      return InvalidArgumentError("'" + images[i].string() + "' has a different size than the first image");
+      return InvalidArgumentError("'" + images[i].string() +
+                                  "' has a different size than the first image");
     }
     const double scale = img.cols / p.w;
     if (std::abs(img.rows / p.h - scale) > 0.01 * scale)
-      return InvalidArgumentError("'" + images[i].string() + "': aspect ratio differs from the pose's (h, w)");
+      return InvalidArgumentError("'" + images[i].string() +
+                                  "': aspect ratio differs from the pose's (h, w)");
     Mat3 R;
     for (int r = 0; r < 3; ++r) {
       R(r, 0) = p.R[r][1];   // right
@@ -128,7 +137,8 @@ Result<LlffConvertResult> ConvertLlff(const LlffConvertOptions& o) {
     res.far_max = std::max(res.far_max, p.far);
   }
   res.frames = static_cast<int>(frames.size());
-  NV_RETURN_IF_ERROR(WriteTransformsJson((fs::path(o.output_dir) / "transforms.json").string(), frames));
+  NV_RETURN_IF_ERROR(
+      WriteTransformsJson((fs::path(o.output_dir) / "transforms.json").string(), frames));
   return res;
 }
 

@@ -20,7 +20,7 @@
 namespace nerfvins::nerf {
 
 struct LlffPose {
-  double R[3][3];   ///< as stored: columns down, right, back
+  double R[3][3];  ///< as stored: columns down, right, back
   double t[3];
   double h = 0, w = 0, f = 0;
   double near = 0, far = 0;
@@ -30,9 +30,9 @@ struct LlffPose {
 Result<std::vector<LlffPose>> ReadLlffPoses(const std::string& npy_path);
 
 struct LlffConvertOptions {
-  std::string input_dir;          ///< holds poses_bounds.npy and image_subdir/
+  std::string input_dir;  ///< holds poses_bounds.npy and image_subdir/
   std::string image_subdir = "images_16";
-  std::string output_dir;         ///< the map folder to write
+  std::string output_dir;  ///< the map folder to write
 };
 
 struct LlffConvertResult {

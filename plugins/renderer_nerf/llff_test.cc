@@ -57,9 +57,11 @@ TEST(LlffFern, TrainsOnSeventeenEvaluatesOnThree) {
   o.train.holdout_every = 8;
   auto report = BuildNerfMap(dir, o, nullptr);
   ASSERT_TRUE(report.ok()) << report.status().ToString();
-  std::printf("LLFF fern (252x189, NDC): held-out PSNR %.2f dB, SSIM %.4f on %d frames, %d iterations, %.1f s\n",
-              report->heldout.psnr, report->heldout.ssim, report->heldout.frames, report->iterations,
-              report->train_seconds);
+  std::printf(
+      "LLFF fern (252x189, NDC): held-out PSNR %.2f dB, SSIM %.4f on %d frames, %d iterations, "
+      "%.1f s\n",
+      report->heldout.psnr, report->heldout.ssim, report->heldout.frames, report->iterations,
+      report->train_seconds);
   EXPECT_EQ(report->heldout.frames, 3);
   EXPECT_EQ(report->train_frames, 17);
   EXPECT_GE(report->heldout.psnr, 20.0);

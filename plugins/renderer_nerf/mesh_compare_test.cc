@@ -32,7 +32,8 @@ constexpr int kW = 64, kH = 48;
 
 Camera TestCamera() {
   const double f = 0.5 * kW / std::tan(0.5 * 75.0 * M_PI / 180.0);
-  return *Camera::Create(kW, kH, f, f, 0.5 * kW - 0.5, 0.5 * kH - 0.5, DistortionModel::kNone, Vec4::Zero());
+  return *Camera::Create(kW, kH, f, f, 0.5 * kW - 0.5, 0.5 * kH - 0.5, DistortionModel::kNone,
+                         Vec4::Zero());
 }
 
 // Cameras on a circle around the table (table top at z = 0.75 m), looking at
@@ -102,15 +103,15 @@ TEST(NerfVsMesh, MatchesTheMeshRendererAtTheSamePose) {
   o.train.max_seconds = 0;
   o.train.progress = false;
   o.train.holdout_every = 8;
-  o.occupancy.resolution = 64;     // a small scene: 64^3 cells, bricks of 2^3 voxels
+  o.occupancy.resolution = 64;  // a small scene: 64^3 cells, bricks of 2^3 voxels
   o.render.bake_subdivision = 2;
   auto trainer = Trainer::Create(o, &*keyframes);
   ASSERT_TRUE(trainer.ok()) << trainer.status().ToString();
   Trainer& t = **trainer;
   ASSERT_TRUE(t.Run(nullptr).ok());
 
-  auto baked = BakedField::Bake(t.field(), o.render.bake_subdivision, o.render.bake_min_alpha, o.render.step_scale,
-                                t.pool(), o.render.bake_max_mb);
+  auto baked = BakedField::Bake(t.field(), o.render.bake_subdivision, o.render.bake_min_alpha,
+                                o.render.step_scale, t.pool(), o.render.bake_max_mb);
   ASSERT_TRUE(baked.ok()) << baked.status().ToString();
   FieldRenderer renderer(t.pool());
   double psnr_exact = 0, psnr_baked = 0, psnr_baked_exact = 0, ssim_exact = 0;
@@ -132,7 +133,8 @@ TEST(NerfVsMesh, MatchesTheMeshRendererAtTheSamePose) {
     psnr_baked_exact += Psnr(b, e);
     for (int p = 0; p < kW * kH; ++p) {
       const float dm = mesh_depth[i].at<float>(p / kW, p % kW);
-      if (exact.depth[p] > 0 && dm > 0 && std::isfinite(dm)) depth_err.push_back(std::abs(exact.depth[p] - dm));
+      if (exact.depth[p] > 0 && dm > 0 && std::isfinite(dm))
+        depth_err.push_back(std::abs(exact.depth[p] - dm));
     }
     ++n;
   }
@@ -144,10 +146,11 @@ TEST(NerfVsMesh, MatchesTheMeshRendererAtTheSamePose) {
   ASSERT_GT(depth_err.size(), size_t(n * kW * kH / 2));
   std::nth_element(depth_err.begin(), depth_err.begin() + depth_err.size() / 2, depth_err.end());
   const double median_depth_err = depth_err[depth_err.size() / 2];
-  std::printf("vs renderer_mesh on %d held-out poses: exact PSNR %.2f dB (SSIM %.3f), baked %.2f dB; "
-              "baked vs exact %.2f dB; median |depth - mesh depth| %.3f m; bake %d bricks x %d^3\n",
-              n, psnr_exact, ssim_exact, psnr_baked, psnr_baked_exact, median_depth_err, baked->stats().bricks,
-              baked->stats().subdivision);
+  std::printf(
+      "vs renderer_mesh on %d held-out poses: exact PSNR %.2f dB (SSIM %.3f), baked %.2f dB; "
+      "baked vs exact %.2f dB; median |depth - mesh depth| %.3f m; bake %d bricks x %d^3\n",
+      n, psnr_exact, ssim_exact, psnr_baked, psnr_baked_exact, median_depth_err,
+      baked->stats().bricks, baked->stats().subdivision);
   EXPECT_GE(psnr_exact, 21.0);
   EXPECT_GE(psnr_baked, psnr_exact - 1.5);
   EXPECT_GE(psnr_baked_exact, 24.0);

@@ -7,7 +7,10 @@
 namespace nerfvins::nerf {
 
 Mlp::Mlp(int input_dim, int hidden_dim, int hidden_layers, int output_dim)
-    : input_dim_(input_dim), hidden_dim_(hidden_dim), hidden_layers_(hidden_layers), output_dim_(output_dim) {}
+    : input_dim_(input_dim),
+      hidden_dim_(hidden_dim),
+      hidden_layers_(hidden_layers),
+      output_dim_(output_dim) {}
 
 size_t Mlp::LayerOffset(int k) const {
   size_t off = 0;
@@ -43,7 +46,8 @@ void Mlp::Forward(const float* params, const float* in, int n, float* out, float
   }
 }
 
-void Mlp::ForwardTrain(const float* params, const float* in, int n, float* activations, float* out) const {
+void Mlp::ForwardTrain(const float* params, const float* in, int n, float* activations,
+                       float* out) const {
   if (n <= 0) return;
   const float* a_prev = in;
   for (int k = 0; k < num_layers(); ++k) {
@@ -59,8 +63,8 @@ void Mlp::ForwardTrain(const float* params, const float* in, int n, float* activ
   }
 }
 
-void Mlp::Backward(const float* params, const float* in, const float* activations, const float* d_out, int n,
-                   float* d_params, float* d_in, float* scratch) const {
+void Mlp::Backward(const float* params, const float* in, const float* activations,
+                   const float* d_out, int n, float* d_params, float* d_in, float* scratch) const {
   if (n <= 0) return;
   float* bufs[2] = {scratch, scratch + static_cast<size_t>(hidden_dim_) * n};
   const float* dz = d_out;  // dZ of the current layer

@@ -39,7 +39,8 @@ class Mlp {
   size_t ScratchSize(int n) const { return 2 * static_cast<size_t>(hidden_dim_) * n; }
 
   /// Training forward: keeps the hidden activations (ActivationsSize(n) floats).
-  void ForwardTrain(const float* params, const float* in, int n, float* activations, float* out) const;
+  void ForwardTrain(const float* params, const float* in, int n, float* activations,
+                    float* out) const;
   size_t ActivationsSize(int n) const {
     return static_cast<size_t>(hidden_layers_) * hidden_dim_ * n;
   }
@@ -47,8 +48,8 @@ class Mlp {
   /// Backward pass for d loss / d out (output_dim x n): accumulates d loss / d
   /// params into d_params and writes d loss / d in (input_dim x n) if d_in is
   /// not null. scratch: ScratchSize(n) floats.
-  void Backward(const float* params, const float* in, const float* activations, const float* d_out, int n,
-                float* d_params, float* d_in, float* scratch) const;
+  void Backward(const float* params, const float* in, const float* activations, const float* d_out,
+                int n, float* d_params, float* d_in, float* scratch) const;
 
  private:
   int input_dim_ = 0;

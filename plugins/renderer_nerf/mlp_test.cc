@@ -33,10 +33,11 @@ TEST(Mlp, BackwardMatchesNumerical) {
     for (int i = 0; i < 3 * n; ++i) l += double(G[i]) * out[i];
     return l;
   };
-  std::vector<float> acts(mlp.ActivationsSize(n)), out(3 * n), d_params(mlp.num_params(), 0.f), d_in(6 * n),
-      scratch(mlp.ScratchSize(n));
+  std::vector<float> acts(mlp.ActivationsSize(n)), out(3 * n), d_params(mlp.num_params(), 0.f),
+      d_in(6 * n), scratch(mlp.ScratchSize(n));
   mlp.ForwardTrain(params.data(), in.data(), n, acts.data(), out.data());
-  mlp.Backward(params.data(), in.data(), acts.data(), G.data(), n, d_params.data(), d_in.data(), scratch.data());
+  mlp.Backward(params.data(), in.data(), acts.data(), G.data(), n, d_params.data(), d_in.data(),
+               scratch.data());
 
   const int P = static_cast<int>(params.size());
   Eigen::VectorXd x(P + 6 * n);
@@ -62,12 +63,16 @@ TEST(Mlp, BackwardAccumulates) {
   std::mt19937_64 rng(5);
   std::vector<float> params(mlp.num_params());
   mlp.Initialize(params.data(), &rng);
-  std::vector<float> in(4 * 3, 0.5f), acts(mlp.ActivationsSize(3)), out(6), d_out(6, 1.f), scratch(mlp.ScratchSize(3));
+  std::vector<float> in(4 * 3, 0.5f), acts(mlp.ActivationsSize(3)), out(6), d_out(6, 1.f),
+      scratch(mlp.ScratchSize(3));
   mlp.ForwardTrain(params.data(), in.data(), 3, acts.data(), out.data());
   std::vector<float> once(mlp.num_params(), 0.f), twice(mlp.num_params(), 0.f);
-  mlp.Backward(params.data(), in.data(), acts.data(), d_out.data(), 3, once.data(), nullptr, scratch.data());
-  mlp.Backward(params.data(), in.data(), acts.data(), d_out.data(), 3, twice.data(), nullptr, scratch.data());
-  mlp.Backward(params.data(), in.data(), acts.data(), d_out.data(), 3, twice.data(), nullptr, scratch.data());
+  mlp.Backward(params.data(), in.data(), acts.data(), d_out.data(), 3, once.data(), nullptr,
+               scratch.data());
+  mlp.Backward(params.data(), in.data(), acts.data(), d_out.data(), 3, twice.data(), nullptr,
+               scratch.data());
+  mlp.Backward(params.data(), in.data(), acts.data(), d_out.data(), 3, twice.data(), nullptr,
+               scratch.data());
   for (size_t i = 0; i < once.size(); ++i) EXPECT_NEAR(twice[i], 2 * once[i], 1e-5);
 }
 
@@ -88,7 +93,8 @@ TEST(SimdKernels, DenseForwardMatchesEigen) {
         DenseForwardGeneric(W.data(), M, K, X.data(), n, Yref.data(), relu);
         for (int i = 0; i < M * n; ++i)
           ASSERT_NEAR(Y[i], Yref[i], 1e-4f * (1 + std::abs(Yref[i])))
-              << SimdImplementation() << " M=" << M << " K=" << K << " n=" << n << " relu=" << relu << " i=" << i;
+              << SimdImplementation() << " M=" << M << " K=" << K << " n=" << n << " relu=" << relu
+              << " i=" << i;
       }
     }
   }
@@ -101,19 +107,23 @@ TEST(SimdKernels, BackwardKernelsMatchEigen) {
   for (const auto& s : shapes) {
     const int M = s[0], K = s[1];
     for (int n : {1, 3, 64, 129}) {
-      std::vector<float> W(M * K), dZ(M * n), A(K * n), dX(K * n), dXref(K * n), dW(M * K), dWref(M * K);
+      std::vector<float> W(M * K), dZ(M * n), A(K * n), dX(K * n), dXref(K * n), dW(M * K),
+          dWref(M * K);
       for (auto& v : W) v = g(rng);
       for (auto& v : dZ) v = g(rng);
       for (auto& v : A) v = g(rng);
-      for (int i = 0; i < M * K; ++i) dW[i] = dWref[i] = g(rng);  // accumulates onto existing values
+      for (int i = 0; i < M * K; ++i)
+        dW[i] = dWref[i] = g(rng);  // accumulates onto existing values
       DenseBackwardInput(W.data(), M, K, dZ.data(), n, dX.data());
       DenseBackwardInputGeneric(W.data(), M, K, dZ.data(), n, dXref.data());
       DenseAccumulateWeightGrad(dZ.data(), M, A.data(), K, n, dW.data());
       DenseAccumulateWeightGradGeneric(dZ.data(), M, A.data(), K, n, dWref.data());
       for (int i = 0; i < K * n; ++i)
-        ASSERT_NEAR(dX[i], dXref[i], 1e-4f * (1 + std::abs(dXref[i]))) << "dX M=" << M << " K=" << K << " n=" << n;
+        ASSERT_NEAR(dX[i], dXref[i], 1e-4f * (1 + std::abs(dXref[i])))
+            << "dX M=" << M << " K=" << K << " n=" << n;
       for (int i = 0; i < M * K; ++i)
-        ASSERT_NEAR(dW[i], dWref[i], 1e-4f * (1 + std::abs(dWref[i]))) << "dW M=" << M << " K=" << K << " n=" << n;
+        ASSERT_NEAR(dW[i], dWref[i], 1e-4f * (1 + std::abs(dWref[i])))
+            << "dW M=" << M << " K=" << K << " n=" << n;
     }
   }
 }

@@ -171,14 +171,16 @@ Result<NerfField> LoadField(const std::string& path) {
   if (!in) return NotFoundError(path + ": cannot open the model file");
   std::vector<uint8_t> data((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   if (data.size() < 8 || std::memcmp(data.data(), kMagic, 8) != 0)
-    return DataLossError(path + ": not a NeRF-VINS nerf model (bad magic; expected \"NVNERF\\r\\n\")");
+    return DataLossError(path +
+                         ": not a NeRF-VINS nerf model (bad magic; expected \"NVNERF\\r\\n\")");
   Reader hr(data.data() + 8, data.size() - 8);
   uint32_t version = 0, header_size = 0, crc = 0, reserved = 0;
   uint64_t payload_size = 0;
   if (!hr.U32(&version)) return DataLossError(path + ": truncated header");
   if (version != kModelFormatVersion)
     return FailedPreconditionError(path + ": model format version " + std::to_string(version) +
-                                   ", this plugin reads version " + std::to_string(kModelFormatVersion) +
+                                   ", this plugin reads version " +
+                                   std::to_string(kModelFormatVersion) +
                                    " (retrain the map or use a matching plugin)");
   if (!hr.U32(&header_size) || !hr.U64(&payload_size) || !hr.U32(&crc) || !hr.U32(&reserved))
     return DataLossError(path + ": truncated header (" + std::to_string(data.size()) + " bytes)");
@@ -186,8 +188,9 @@ Result<NerfField> LoadField(const std::string& path) {
     return DataLossError(path + ": header size " + std::to_string(header_size) + ", expected " +
                          std::to_string(kHeaderSize));
   if (data.size() < kHeaderSize + payload_size)
-    return DataLossError(path + ": truncated: the header announces " + std::to_string(payload_size) +
-                         " payload bytes, the file holds " + std::to_string(data.size() - kHeaderSize));
+    return DataLossError(path + ": truncated: the header announces " +
+                         std::to_string(payload_size) + " payload bytes, the file holds " +
+                         std::to_string(data.size() - kHeaderSize));
   if (data.size() > kHeaderSize + payload_size)
     return DataLossError(path + ": " + std::to_string(data.size() - kHeaderSize - payload_size) +
                          " unexpected bytes after the payload");
@@ -195,7 +198,8 @@ Result<NerfField> LoadField(const std::string& path) {
   const uint32_t actual = Crc32(body, payload_size);
   if (actual != crc) {
     char msg[128];
-    std::snprintf(msg, sizeof(msg), ": checksum mismatch (stored CRC-32 %08x, computed %08x): the file is corrupt",
+    std::snprintf(msg, sizeof(msg),
+                  ": checksum mismatch (stored CRC-32 %08x, computed %08x): the file is corrupt",
                   crc, actual);
     return DataLossError(path + msg);
   }
@@ -204,7 +208,8 @@ Result<NerfField> LoadField(const std::string& path) {
   auto corrupt = [&](const std::string& what) { return DataLossError(path + ": " + what); };
   uint32_t yaml_size = 0;
   std::string yaml;
-  if (!r.U32(&yaml_size) || !r.Bytes(yaml_size, &yaml)) return corrupt("payload ends inside the architecture YAML");
+  if (!r.U32(&yaml_size) || !r.Bytes(yaml_size, &yaml))
+    return corrupt("payload ends inside the architecture YAML");
   NerfField field;
   ModelOptions model_options;
   Status st = ParseModelOptionsYaml(yaml, &model_options, &field.march);
@@ -218,7 +223,8 @@ Result<NerfField> LoadField(const std::string& path) {
   uint32_t res = 0;
   uint64_t words = 0;
   if (!r.U32(&res) || !r.U64(&words)) return corrupt("payload ends inside the occupancy grid");
-  if (res < 8 || res > 1024 || res % 8 != 0) return corrupt("occupancy resolution " + std::to_string(res) + " invalid");
+  if (res < 8 || res > 1024 || res % 8 != 0)
+    return corrupt("occupancy resolution " + std::to_string(res) + " invalid");
   field.occupancy = OccupancyGrid(static_cast<int>(res));
   if (words != field.occupancy.bits().size())
     return corrupt("occupancy grid has " + std::to_string(words) + " words, expected " +
@@ -228,9 +234,11 @@ Result<NerfField> LoadField(const std::string& path) {
     if (!r.U64(&w)) return corrupt("payload ends inside the occupancy grid");
   uint64_t cells = 0;
   std::string q;
-  if (!r.U64(&cells) || cells != static_cast<uint64_t>(field.occupancy.num_cells()) || !r.Bytes(cells, &q))
+  if (!r.U64(&cells) || cells != static_cast<uint64_t>(field.occupancy.num_cells()) ||
+      !r.Bytes(cells, &q))
     return corrupt("payload ends inside the occupancy densities");
-  for (size_t i = 0; i < q.size(); ++i) field.occupancy.density()[i] = DequantizeDensity(static_cast<uint8_t>(q[i]));
+  for (size_t i = 0; i < q.size(); ++i)
+    field.occupancy.density()[i] = DequantizeDensity(static_cast<uint8_t>(q[i]));
   field.occupancy.SetBits(bits);
 
   auto model = NerfModel::Create(model_options);
@@ -249,7 +257,8 @@ Result<NerfField> LoadField(const std::string& path) {
                    std::to_string(field.model.mlp_params().size()));
   for (float& v : field.model.mlp_params())
     if (!r.F32(&v)) return corrupt("payload ends inside the MLP weights");
-  if (r.remaining() != 0) return corrupt(std::to_string(r.remaining()) + " unexpected bytes at the end of the payload");
+  if (r.remaining() != 0)
+    return corrupt(std::to_string(r.remaining()) + " unexpected bytes at the end of the payload");
   for (float v : field.model.grid().params())
     if (!std::isfinite(v)) return corrupt("the hash tables hold non-finite values");
   for (float v : field.model.mlp_params())

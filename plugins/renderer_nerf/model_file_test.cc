@@ -24,7 +24,8 @@ NerfField SmallField() {
   f.model.Initialize(3);
   f.space = *SceneSpace::Aabb(Vec3(-1, -2, 0), Vec3(3, 2, 2.5));
   f.occupancy = OccupancyGrid(16);
-  for (int i = 0; i < f.occupancy.num_cells(); ++i) f.occupancy.density()[i] = (i % 7 == 0) ? 10.f : 0.f;
+  for (int i = 0; i < f.occupancy.num_cells(); ++i)
+    f.occupancy.density()[i] = (i % 7 == 0) ? 10.f : 0.f;
   f.occupancy.Rebuild(1.f);
   f.march.steps_per_diagonal = 512;
   return f;

@@ -40,7 +40,8 @@ void EvalDensity(const NerfModel& model, const float* xyz, int n, float* sigma, 
   const int E = model.encoding_dim();
   const int D = model.density_out_dim();
   model.grid().Encode(xyz, n, b->enc.data(), E);
-  model.density_mlp().Forward(model.density_params(), b->enc.data(), n, b->dens_out.data(), b->scratch.data());
+  model.density_mlp().Forward(model.density_params(), b->enc.data(), n, b->dens_out.data(),
+                              b->scratch.data());
   for (int i = 0; i < n; ++i) sigma[i] = model.Sigma(b->dens_out[static_cast<size_t>(i) * D]);
 }
 

@@ -74,7 +74,8 @@ struct EvalBuffers {
 
 /// sigma of n model points (xyz interleaved) into sigma[n]; raw density-MLP
 /// outputs into buffers->dens_out (density_out_dim x n).
-void EvalDensity(const NerfModel& model, const float* xyz, int n, float* sigma, EvalBuffers* buffers);
+void EvalDensity(const NerfModel& model, const float* xyz, int n, float* sigma,
+                 EvalBuffers* buffers);
 
 struct NerfField {
   NerfModel model;

@@ -24,8 +24,8 @@ Status CheckRange(const std::string& key, double v, double lo, double hi, bool l
   const bool ok_lo = lo_open ? v > lo : v >= lo;
   const bool ok_hi = hi_open ? v < hi : v <= hi;
   if (ok_lo && ok_hi && std::isfinite(v)) return Status::Ok();
-  return InvalidArgumentError(key + " must be in " + (lo_open ? "(" : "[") + Num(lo) + ", " + Num(hi) +
-                              (hi_open ? ")" : "]") + ", got " + Num(v));
+  return InvalidArgumentError(key + " must be in " + (lo_open ? "(" : "[") + Num(lo) + ", " +
+                              Num(hi) + (hi_open ? ")" : "]") + ", got " + Num(v));
 }
 
 // Reads a double-valued key into a field of another floating type.
@@ -133,7 +133,8 @@ Status ValidateModel(const ModelOptions& m, const std::string& p) {
                                 std::to_string(g.features_per_level));
   NV_RETURN_IF_ERROR(CheckRange(p + ".grid.log2_table_size", g.log2_table_size, 10, 24));
   NV_RETURN_IF_ERROR(CheckRange(p + ".grid.base_resolution", g.base_resolution, 2, 4096));
-  NV_RETURN_IF_ERROR(CheckRange(p + ".grid.max_resolution", g.max_resolution, g.base_resolution, 65536));
+  NV_RETURN_IF_ERROR(
+      CheckRange(p + ".grid.max_resolution", g.max_resolution, g.base_resolution, 65536));
   NV_RETURN_IF_ERROR(CheckRange(p + ".hidden_width", m.hidden_width, 8, 256));
   if (m.hidden_width % 4 != 0)
     return InvalidArgumentError(p + ".hidden_width must be a multiple of 4, got " +
@@ -165,7 +166,8 @@ void EmitGrid(YAML::Emitter& e, const ModelOptions& m) {
 
 Status NerfOptions::Validate() const {
   if (preset != "demo" && preset != "default" && preset != "quality")
-    return InvalidArgumentError("preset must be one of demo, default, quality, got '" + preset + "'");
+    return InvalidArgumentError("preset must be one of demo, default, quality, got '" + preset +
+                                "'");
   NV_RETURN_IF_ERROR(CheckRange("threads", threads, 0, 256));
   NV_RETURN_IF_ERROR(ValidateModel(model, "model"));
 
@@ -177,9 +179,9 @@ Status NerfOptions::Validate() const {
         "scene.bounds_min and scene.bounds_max must both be absent or both be lists of 3 numbers");
   for (size_t i = 0; i < scene.bounds_min.size(); ++i)
     if (!(scene.bounds_max[i] > scene.bounds_min[i]))
-      return InvalidArgumentError("scene.bounds_max[" + std::to_string(i) + "] must be > scene.bounds_min[" +
-                                  std::to_string(i) + "], got " + Num(scene.bounds_max[i]) + " <= " +
-                                  Num(scene.bounds_min[i]));
+      return InvalidArgumentError("scene.bounds_max[" + std::to_string(i) +
+                                  "] must be > scene.bounds_min[" + std::to_string(i) + "], got " +
+                                  Num(scene.bounds_max[i]) + " <= " + Num(scene.bounds_min[i]));
   NV_RETURN_IF_ERROR(CheckRange("scene.margin", scene.margin, 0, 1e6));
   if (scene.space == "ndc" && !(scene.ndc_near > 0))
     return InvalidArgumentError("scene.ndc_near must be > 0 when scene.space is 'ndc', got " +
@@ -197,7 +199,8 @@ Status NerfOptions::Validate() const {
   NV_RETURN_IF_ERROR(CheckRange("occupancy.threshold", o.threshold, 0, 1, true, true));
   NV_RETURN_IF_ERROR(CheckRange("occupancy.warmup_iterations", o.warmup_iterations, 0, 1e9));
   NV_RETURN_IF_ERROR(CheckRange("occupancy.update_fraction", o.update_fraction, 0, 1, true));
-  NV_RETURN_IF_ERROR(CheckRange("occupancy.final_samples_per_cell", o.final_samples_per_cell, 0, 64));
+  NV_RETURN_IF_ERROR(
+      CheckRange("occupancy.final_samples_per_cell", o.final_samples_per_cell, 0, 64));
 
   NV_RETURN_IF_ERROR(ValidateMarch(march, "march"));
 
@@ -206,7 +209,8 @@ Status NerfOptions::Validate() const {
   NV_RETURN_IF_ERROR(CheckRange("train.max_seconds", t.max_seconds, 0, 1e9));
   NV_RETURN_IF_ERROR(CheckRange("train.batch_samples", t.batch_samples, 256, 1 << 24));
   NV_RETURN_IF_ERROR(CheckRange("train.min_batch_rays", t.min_batch_rays, 1, 1 << 20));
-  NV_RETURN_IF_ERROR(CheckRange("train.max_batch_rays", t.max_batch_rays, t.min_batch_rays, 1 << 20));
+  NV_RETURN_IF_ERROR(
+      CheckRange("train.max_batch_rays", t.max_batch_rays, t.min_batch_rays, 1 << 20));
   NV_RETURN_IF_ERROR(CheckRange("train.chunk_rays", t.chunk_rays, 1, 4096));
   NV_RETURN_IF_ERROR(CheckRange("train.learning_rate", t.learning_rate, 0, 10, true));
   NV_RETURN_IF_ERROR(CheckRange("train.lr_decay_start", t.lr_decay_start, 0, 1));
@@ -222,7 +226,8 @@ Status NerfOptions::Validate() const {
   NV_RETURN_IF_ERROR(CheckRange("train.coarse_step_fraction", t.coarse_step_fraction, 0, 1));
   NV_RETURN_IF_ERROR(CheckRange("train.holdout_every", t.holdout_every, 0, 1e9));
   if (t.holdout_every == 1)
-    return InvalidArgumentError("train.holdout_every must be 0 (no held-out frames) or >= 2, got 1");
+    return InvalidArgumentError(
+        "train.holdout_every must be 0 (no held-out frames) or >= 2, got 1");
   NV_RETURN_IF_ERROR(CheckRange("train.eval_max_frames", t.eval_max_frames, 0, 1e9));
 
   const RenderOptions& r = render;
@@ -230,14 +235,18 @@ Status NerfOptions::Validate() const {
     return InvalidArgumentError("render.background must be a list of 3 numbers in [0, 1], got " +
                                 std::to_string(r.background.size()) + " numbers");
   for (int i = 0; i < 3; ++i)
-    NV_RETURN_IF_ERROR(CheckRange("render.background[" + std::to_string(i) + "]", r.background[i], 0, 1));
-  NV_RETURN_IF_ERROR(CheckRange("render.min_transmittance", r.min_transmittance, 0, 1, false, true));
+    NV_RETURN_IF_ERROR(
+        CheckRange("render.background[" + std::to_string(i) + "]", r.background[i], 0, 1));
+  NV_RETURN_IF_ERROR(
+      CheckRange("render.min_transmittance", r.min_transmittance, 0, 1, false, true));
   NV_RETURN_IF_ERROR(CheckRange("render.min_color_weight", r.min_color_weight, 0, 1, false, true));
   if (r.depth_mode != "expected" && r.depth_mode != "median")
-    return InvalidArgumentError("render.depth_mode must be 'expected' or 'median', got '" + r.depth_mode + "'");
+    return InvalidArgumentError("render.depth_mode must be 'expected' or 'median', got '" +
+                                r.depth_mode + "'");
   NV_RETURN_IF_ERROR(CheckRange("render.min_depth_opacity", r.min_depth_opacity, 0, 1));
   NV_RETURN_IF_ERROR(CheckRange("render.step_scale", r.step_scale, 1, 8));
-  NV_RETURN_IF_ERROR(CheckRange("render.occupancy_threshold", r.occupancy_threshold, 0, 1, false, true));
+  NV_RETURN_IF_ERROR(
+      CheckRange("render.occupancy_threshold", r.occupancy_threshold, 0, 1, false, true));
   NV_RETURN_IF_ERROR(CheckRange("render.tile_rays", r.tile_rays, 16, 65536));
   NV_RETURN_IF_ERROR(CheckRange("render.max_rounds_samples", r.max_rounds_samples, 1, 256));
   if (r.mode != "exact" && r.mode != "baked")
@@ -274,7 +283,8 @@ Result<NerfOptions> PresetOptions(const std::string& preset) {
     o.train.batch_samples = 1 << 17;
     o.train.max_seconds = 0;
   } else {
-    return InvalidArgumentError("preset must be one of demo, default, quality, got '" + preset + "'");
+    return InvalidArgumentError("preset must be one of demo, default, quality, got '" + preset +
+                                "'");
   }
   return o;
 }

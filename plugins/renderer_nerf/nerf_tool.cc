@@ -6,9 +6,9 @@
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
-#include <optional>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 #include <sstream>
 
 #include "plugins/renderer_nerf/baked_field.h"
@@ -23,7 +23,8 @@ namespace nerfvins::nerf {
 
 namespace fs = std::filesystem;
 
-Result<std::string> ComposeConfigYaml(const std::string& config_file, const std::vector<std::string>& overrides) {
+Result<std::string> ComposeConfigYaml(const std::string& config_file,
+                                      const std::vector<std::string>& overrides) {
   YAML::Node root(YAML::NodeType::Map);
   if (!config_file.empty()) {
     try {
@@ -32,7 +33,8 @@ Result<std::string> ComposeConfigYaml(const std::string& config_file, const std:
       return InvalidArgumentError(config_file + ": " + e.what());
     }
     if (root.IsNull()) root = YAML::Node(YAML::NodeType::Map);
-    if (!root.IsMap()) return InvalidArgumentError(config_file + ": expected a mapping at the top level");
+    if (!root.IsMap())
+      return InvalidArgumentError(config_file + ": expected a mapping at the top level");
   }
   for (const std::string& kv : overrides) {
     const size_t eq = kv.find('=');
@@ -67,20 +69,23 @@ Result<std::string> ComposeConfigYaml(const std::string& config_file, const std:
 Status RunSynth(const SynthToolOptions& o) {
   if (o.out_dir.empty()) return InvalidArgumentError("--out is required");
   NV_RETURN_IF_ERROR(WriteSyntheticMap(o.out_dir, o.scene));
-  std::printf("wrote %d synthetic keyframes (%dx%d) to %s\n", o.scene.frames, o.scene.width, o.scene.height,
-              o.out_dir.c_str());
+  std::printf("wrote %d synthetic keyframes (%dx%d) to %s\n", o.scene.frames, o.scene.width,
+              o.scene.height, o.out_dir.c_str());
   return Status::Ok();
 }
 
 Status RunLlffConvert(const LlffToolOptions& o) {
-  if (o.input_dir.empty() || o.out_dir.empty()) return InvalidArgumentError("--in and --out are required");
+  if (o.input_dir.empty() || o.out_dir.empty())
+    return InvalidArgumentError("--in and --out are required");
   LlffConvertOptions c;
   c.input_dir = o.input_dir;
   c.image_subdir = o.image_subdir;
   c.output_dir = o.out_dir;
   NV_ASSIGN_OR_RETURN(LlffConvertResult r, ConvertLlff(c));
-  std::printf("wrote %d LLFF keyframes (%dx%d) to %s; depth bounds %.3f .. %.3f (suggest scene.ndc_near: %.3f)\n",
-              r.frames, r.width, r.height, o.out_dir.c_str(), r.near_min, r.far_max, 0.75 * r.near_min);
+  std::printf(
+      "wrote %d LLFF keyframes (%dx%d) to %s; depth bounds %.3f .. %.3f (suggest scene.ndc_near: "
+      "%.3f)\n",
+      r.frames, r.width, r.height, o.out_dir.c_str(), r.near_min, r.far_max, 0.75 * r.near_min);
   return Status::Ok();
 }
 
@@ -106,22 +111,26 @@ Status RunRender(const RenderToolOptions& o) {
   auto base = PresetOptions("default");
   NV_ASSIGN_OR_RETURN(NerfOptions options, ParseNerfOptions(yaml, *base, "render config"));
   NV_ASSIGN_OR_RETURN(NerfField field, LoadField((fs::path(o.map_dir) / kModelFileName).string()));
-  if (options.render.occupancy_threshold > 0) field.ApplyOccupancyThreshold(options.render.occupancy_threshold);
+  if (options.render.occupancy_threshold > 0)
+    field.ApplyOccupancyThreshold(options.render.occupancy_threshold);
   NV_ASSIGN_OR_RETURN(KeyframeSet kf, LoadKeyframes(o.map_dir, true));
   ThreadPool pool(options.threads);
   FieldRenderer renderer(&pool);
   const bool baked_mode = options.render.mode == "baked";
-  std::printf("occupancy %.2f%% of %d^3, %d threads, mode %s\n", 100 * field.occupancy.occupied_fraction(),
-              field.occupancy.resolution(), pool.num_threads(), options.render.mode.c_str());
+  std::printf("occupancy %.2f%% of %d^3, %d threads, mode %s\n",
+              100 * field.occupancy.occupied_fraction(), field.occupancy.resolution(),
+              pool.num_threads(), options.render.mode.c_str());
   std::optional<BakedField> baked;
   if (baked_mode) {
-    NV_ASSIGN_OR_RETURN(BakedField b, BakedField::Bake(field, options.render.bake_subdivision,
-                                                       options.render.bake_min_alpha, options.render.step_scale,
-                                                       &pool, options.render.bake_max_mb));
+    NV_ASSIGN_OR_RETURN(
+        BakedField b,
+        BakedField::Bake(field, options.render.bake_subdivision, options.render.bake_min_alpha,
+                         options.render.step_scale, &pool, options.render.bake_max_mb));
     baked = std::move(b);
     const BakeStats& bs = baked->stats();
-    std::printf("baked %d of %d occupied cells (%d after the pre-pass) x %d^3 voxels: %.1f MB in %.2f s\n",
-                bs.bricks, bs.cells_in, bs.cells_baked, bs.subdivision, bs.bytes / 1048576.0, bs.seconds);
+    std::printf(
+        "baked %d of %d occupied cells (%d after the pre-pass) x %d^3 voxels: %.1f MB in %.2f s\n",
+        bs.bricks, bs.cells_in, bs.cells_baked, bs.subdivision, bs.bytes / 1048576.0, bs.seconds);
   }
   if (!o.out_dir.empty()) fs::create_directories(o.out_dir);
   std::vector<double> walls;
@@ -139,7 +148,8 @@ Status RunRender(const RenderToolOptions& o) {
     for (int r = 0; r < o.repeat; ++r) {
       RenderTiming t;
       if (baked) {
-        NV_RETURN_IF_ERROR(renderer.RenderBaked(*baked, f.T_map_cam, cam, options.render, &img, &t));
+        NV_RETURN_IF_ERROR(
+            renderer.RenderBaked(*baked, f.T_map_cam, cam, options.render, &img, &t));
       } else {
         NV_RETURN_IF_ERROR(renderer.Render(field, f.T_map_cam, cam, options.render, &img, &t));
       }
@@ -195,19 +205,24 @@ Status RunRender(const RenderToolOptions& o) {
   std::sort(walls.begin(), walls.end());
   const double n = static_cast<double>(walls.size());
   std::printf("%d frames x %d renders at %dx%d: median %.2f ms, min %.2f ms (wall)\n", count,
-              std::max(1, o.repeat - 1), render_w, render_h,
-              walls[walls.size() / 2], walls.front());
-  std::printf("per render (cpu ms): march %.2f encode %.2f density %.2f colour %.2f composite %.2f baked %.2f | "
-              "samples/hit ray %.2f density %.2f colour | rays hit %.1f%%\n",
-              sum.march_ms / n, sum.encode_ms / n, sum.density_mlp_ms / n, sum.color_mlp_ms / n, sum.composite_ms / n,
-              sum.lookup_ms / n, double(sum.density_samples) / std::max<int64_t>(1, sum.rays_hit),
-              double(sum.color_samples) / std::max<int64_t>(1, sum.rays_hit),
-              100.0 * sum.rays_hit / std::max<int64_t>(1, sum.rays));
+              std::max(1, o.repeat - 1), render_w, render_h, walls[walls.size() / 2],
+              walls.front());
+  std::printf(
+      "per render (cpu ms): march %.2f encode %.2f density %.2f colour %.2f composite %.2f baked "
+      "%.2f | "
+      "samples/hit ray %.2f density %.2f colour | rays hit %.1f%%\n",
+      sum.march_ms / n, sum.encode_ms / n, sum.density_mlp_ms / n, sum.color_mlp_ms / n,
+      sum.composite_ms / n, sum.lookup_ms / n,
+      double(sum.density_samples) / std::max<int64_t>(1, sum.rays_hit),
+      double(sum.color_samples) / std::max<int64_t>(1, sum.rays_hit),
+      100.0 * sum.rays_hit / std::max<int64_t>(1, sum.rays));
   if (o.scale == 1.0) {
-    std::printf("PSNR vs keyframes (every %d-th): %.2f dB, SSIM %.4f\n", every, psnr / count, ssim / count);
+    std::printf("PSNR vs keyframes (every %d-th): %.2f dB, SSIM %.4f\n", every, psnr / count,
+                ssim / count);
     if (baked)
-      std::printf("exact render: PSNR vs keyframes %.2f dB, SSIM %.4f; baked vs exact: PSNR %.2f dB\n",
-                  psnr_exact / count, ssim_exact / count, psnr_vs_exact / count);
+      std::printf(
+          "exact render: PSNR vs keyframes %.2f dB, SSIM %.4f; baked vs exact: PSNR %.2f dB\n",
+          psnr_exact / count, ssim_exact / count, psnr_vs_exact / count);
   }
   return Status::Ok();
 }

@@ -16,7 +16,8 @@ namespace nerfvins::nerf {
 
 /// Builds a YAML document from a config file (may be empty) plus "a.b.c=value"
 /// overrides (value parsed as YAML), later overrides winning.
-Result<std::string> ComposeConfigYaml(const std::string& config_file, const std::vector<std::string>& overrides);
+Result<std::string> ComposeConfigYaml(const std::string& config_file,
+                                      const std::vector<std::string>& overrides);
 
 struct SynthToolOptions {
   std::string out_dir;
@@ -46,7 +47,7 @@ struct RenderToolOptions {
   std::string out_dir;  ///< PNGs of rendered keyframes (optional)
   int repeat = 5;       ///< renders per keyframe for timing
   int max_frames = 10;
-  double scale = 1.0;   ///< render at this fraction of the keyframe resolution
+  double scale = 1.0;  ///< render at this fraction of the keyframe resolution
 };
 Status RunRender(const RenderToolOptions& o);
 

@@ -77,7 +77,8 @@ inline float CellExit(const float p[3], const float inv_d[3], const int c[3], fl
   float best = std::numeric_limits<float>::max();
   for (int a = 0; a < 3; ++a) {
     if (!std::isfinite(inv_d[a])) continue;
-    const float bound = (inv_d[a] > 0.0f ? static_cast<float>(c[a] + 1) : static_cast<float>(c[a])) * size;
+    const float bound =
+        (inv_d[a] > 0.0f ? static_cast<float>(c[a] + 1) : static_cast<float>(c[a])) * size;
     const float dist = (bound - p[a]) * inv_d[a];
     best = std::min(best, dist);
   }
@@ -86,8 +87,9 @@ inline float CellExit(const float p[3], const float inv_d[3], const int c[3], fl
 
 }  // namespace
 
-int MarchRay(const OccupancyGrid& grid, const Eigen::Vector3f& o, const Eigen::Vector3f& d, float* t_io,
-             float t_far, const MarchParams& params, int max_out, float* ts, float* dts) {
+int MarchRay(const OccupancyGrid& grid, const Eigen::Vector3f& o, const Eigen::Vector3f& d,
+             float* t_io, float t_far, const MarchParams& params, int max_out, float* ts,
+             float* dts) {
   const int R = grid.resolution();
   const float Rf = static_cast<float>(R);
   const float cell = 1.0f / Rf;
@@ -101,7 +103,8 @@ int MarchRay(const OccupancyGrid& grid, const Eigen::Vector3f& o, const Eigen::V
     const float p[3] = {o.x() + t * d.x(), o.y() + t * d.y(), o.z() + t * d.z()};
     int c[3];
     for (int a = 0; a < 3; ++a) c[a] = std::min(std::max(static_cast<int>(p[a] * Rf), 0), R - 1);
-    const int b[3] = {c[0] / OccupancyGrid::kBlock, c[1] / OccupancyGrid::kBlock, c[2] / OccupancyGrid::kBlock};
+    const int b[3] = {c[0] / OccupancyGrid::kBlock, c[1] / OccupancyGrid::kBlock,
+                      c[2] / OccupancyGrid::kBlock};
     if (!grid.BlockOccupied(b[0], b[1], b[2])) {
       t += CellExit(p, inv_d, b, block) + eps;
       continue;

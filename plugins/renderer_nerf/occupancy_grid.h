@@ -46,7 +46,9 @@ class OccupancyGrid {
   bool SetBits(const std::vector<uint64_t>& bits);
   const std::vector<uint64_t>& bits() const { return bits_; }
   int num_occupied() const { return num_occupied_; }
-  double occupied_fraction() const { return num_cells() ? double(num_occupied_) / num_cells() : 0.0; }
+  double occupied_fraction() const {
+    return num_cells() ? double(num_occupied_) / num_cells() : 0.0;
+  }
 
  private:
   void RebuildBlocks();
@@ -62,10 +64,10 @@ class OccupancyGrid {
 
 /// Sample spacing along a model ray.
 struct MarchParams {
-  float dt_min = 0.0f;      ///< sqrt(3) / steps_per_diagonal
-  float dt_max = 0.0f;      ///< 16 dt_min
-  float cone_angle = 0.0f;  ///< dt = clamp(t * cone_angle, dt_min, dt_max) when > 0
-  float step_factor = 1.0f; ///< training: coarse-to-fine multiplier of the step
+  float dt_min = 0.0f;       ///< sqrt(3) / steps_per_diagonal
+  float dt_max = 0.0f;       ///< 16 dt_min
+  float cone_angle = 0.0f;   ///< dt = clamp(t * cone_angle, dt_min, dt_max) when > 0
+  float step_factor = 1.0f;  ///< training: coarse-to-fine multiplier of the step
   float StepAt(float t) const {
     if (cone_angle <= 0.0f) return dt_min * step_factor;
     const float dt = t * cone_angle;
@@ -77,7 +79,7 @@ struct MarchParams {
 /// max_out samples (position along the ray ts[k], spacing dts[k]). Empty
 /// cells and empty blocks are skipped by jumping to their exit. On return *t
 /// is where the next call continues; the ray is finished when *t >= t_far.
-int MarchRay(const OccupancyGrid& grid, const Eigen::Vector3f& o, const Eigen::Vector3f& d, float* t,
-             float t_far, const MarchParams& params, int max_out, float* ts, float* dts);
+int MarchRay(const OccupancyGrid& grid, const Eigen::Vector3f& o, const Eigen::Vector3f& d,
+             float* t, float t_far, const MarchParams& params, int max_out, float* ts, float* dts);
 
 }  // namespace nerfvins::nerf

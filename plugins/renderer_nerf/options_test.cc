@@ -17,9 +17,10 @@ TEST(NerfOptions, PresetsAreValid) {
 }
 
 TEST(NerfOptions, ParsesNestedKeysOverPreset) {
-  auto o = ParseNerfOptions("preset: demo\ntrain: {iterations: 77}\nmodel: {grid: {levels: 8}}\n"
-                            "render: {background: [1, 1, 1]}\nthreads: 1\n",
-                            Base());
+  auto o = ParseNerfOptions(
+      "preset: demo\ntrain: {iterations: 77}\nmodel: {grid: {levels: 8}}\n"
+      "render: {background: [1, 1, 1]}\nthreads: 1\n",
+      Base());
   ASSERT_TRUE(o.ok()) << o.status().ToString();
   EXPECT_EQ(o->preset, "demo");
   EXPECT_EQ(o->train.iterations, 77);

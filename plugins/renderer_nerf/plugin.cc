@@ -38,16 +38,26 @@ constexpr const char* kVersion = "1.0.0";
 
 nv_status ToNv(StatusCode code) {
   switch (code) {
-    case StatusCode::kOk: return NV_OK;
-    case StatusCode::kCancelled: return NV_ERR_CANCELLED;
-    case StatusCode::kInvalidArgument: return NV_ERR_INVALID_ARGUMENT;
-    case StatusCode::kNotFound: return NV_ERR_NOT_FOUND;
-    case StatusCode::kResourceExhausted: return NV_ERR_RESOURCE_EXHAUSTED;
-    case StatusCode::kFailedPrecondition: return NV_ERR_FAILED_PRECONDITION;
-    case StatusCode::kOutOfRange: return NV_ERR_OUT_OF_RANGE;
-    case StatusCode::kUnimplemented: return NV_ERR_UNIMPLEMENTED;
-    case StatusCode::kDataLoss: return NV_ERR_DATA_LOSS;
-    default: return NV_ERR_INTERNAL;
+    case StatusCode::kOk:
+      return NV_OK;
+    case StatusCode::kCancelled:
+      return NV_ERR_CANCELLED;
+    case StatusCode::kInvalidArgument:
+      return NV_ERR_INVALID_ARGUMENT;
+    case StatusCode::kNotFound:
+      return NV_ERR_NOT_FOUND;
+    case StatusCode::kResourceExhausted:
+      return NV_ERR_RESOURCE_EXHAUSTED;
+    case StatusCode::kFailedPrecondition:
+      return NV_ERR_FAILED_PRECONDITION;
+    case StatusCode::kOutOfRange:
+      return NV_ERR_OUT_OF_RANGE;
+    case StatusCode::kUnimplemented:
+      return NV_ERR_UNIMPLEMENTED;
+    case StatusCode::kDataLoss:
+      return NV_ERR_DATA_LOSS;
+    default:
+      return NV_ERR_INTERNAL;
   }
 }
 
@@ -96,13 +106,14 @@ struct NerfRenderer : sdk::InstanceBase {
       return;
     }
     const nf::RenderOptions& r = options.render;
-    const std::string key = std::to_string(r.bake_subdivision) + "/" + std::to_string(r.bake_min_alpha) + "/" +
-                            std::to_string(r.step_scale) + "/" + std::to_string(r.occupancy_threshold) + "/" +
+    const std::string key = std::to_string(r.bake_subdivision) + "/" +
+                            std::to_string(r.bake_min_alpha) + "/" + std::to_string(r.step_scale) +
+                            "/" + std::to_string(r.occupancy_threshold) + "/" +
                             std::to_string(r.bake_max_mb);
     if (baked && key == baked_key) return;
     baked.reset();
-    auto b = nf::BakedField::Bake(*field, r.bake_subdivision, r.bake_min_alpha, r.step_scale, pool.get(),
-                                  r.bake_max_mb);
+    auto b = nf::BakedField::Bake(*field, r.bake_subdivision, r.bake_min_alpha, r.step_scale,
+                                  pool.get(), r.bake_max_mb);
     ThrowIfError(b.status());
     baked = std::move(*b);
     baked_key = key;
@@ -172,26 +183,30 @@ nv_status LoadMap(void* handle, const char* map_dir) {
   });
 }
 
-nv_status Render(void* handle, const nv_pose* T_map_render, const nv_camera* camera, nv_render_result* out) {
+nv_status Render(void* handle, const nv_pose* T_map_render, const nv_camera* camera,
+                 nv_render_result* out) {
   return sdk::Call<NerfRenderer>(handle, [&](NerfRenderer& self) {
     sdk::CheckNotNull(out, "out");
     const nv_pose pose = sdk::CheckPose(T_map_render, "T_map_render");
     const nv_camera& cam = sdk::CheckCamera(camera, "camera");
-    if (!self.field) sdk::Fail(NV_ERR_FAILED_PRECONDITION, "render called before a successful load_map");
-    auto c = nerfvins::Camera::Create(cam.width, cam.height, cam.fx, cam.fy, cam.cx, cam.cy,
-                                      static_cast<nerfvins::DistortionModel>(cam.distortion_model),
-                                      nerfvins::Vec4(cam.distortion[0], cam.distortion[1], cam.distortion[2],
-                                                     cam.distortion[3]));
+    if (!self.field)
+      sdk::Fail(NV_ERR_FAILED_PRECONDITION, "render called before a successful load_map");
+    auto c = nerfvins::Camera::Create(
+        cam.width, cam.height, cam.fx, cam.fy, cam.cx, cam.cy,
+        static_cast<nerfvins::DistortionModel>(cam.distortion_model),
+        nerfvins::Vec4(cam.distortion[0], cam.distortion[1], cam.distortion[2], cam.distortion[3]));
     if (!c.ok()) sdk::Fail(NV_ERR_INVALID_ARGUMENT, "camera: " + c.status().message());
     const nerfvins::SE3d T(nerfvins::Quat(pose.qw, pose.qx, pose.qy, pose.qz),
                            nerfvins::Vec3(pose.tx, pose.ty, pose.tz));
     if (self.baked)
-      ThrowIfError(self.renderer->RenderBaked(*self.baked, T, *c, self.options.render, &self.image));
+      ThrowIfError(
+          self.renderer->RenderBaked(*self.baked, T, *c, self.options.render, &self.image));
     else
       ThrowIfError(self.renderer->Render(*self.field, T, *c, self.options.render, &self.image));
     const size_t n = self.image.rgb.size();
     self.rgb8.resize(n);
-    for (size_t i = 0; i < n; ++i) self.rgb8[i] = static_cast<uint8_t>(std::lround(self.image.rgb[i] * 255.0f));
+    for (size_t i = 0; i < n; ++i)
+      self.rgb8[i] = static_cast<uint8_t>(std::lround(self.image.rgb[i] * 255.0f));
     out->width = self.image.width;
     out->height = self.image.height;
     out->rgb = self.rgb8.data();
@@ -206,12 +221,12 @@ nv_status BuildMap(const nv_build_request* request, const char** out_metrics_yam
     sdk::CheckNotNull(request, "request");
     sdk::CheckNotNull(request->map_dir, "request->map_dir");
     if (out_metrics_yaml) *out_metrics_yaml = nullptr;
-    const nf::NerfOptions options =
-        ParseOrThrow(request->config_yaml ? request->config_yaml : "", Defaults(), "nerf build config");
+    const nf::NerfOptions options = ParseOrThrow(request->config_yaml ? request->config_yaml : "",
+                                                 Defaults(), "nerf build config");
     sdk::Progress progress(request->progress, request->progress_user);
-    auto report = nf::BuildNerfMap(request->map_dir, options, [&](double f, const std::string& msg) {
-      return progress.Report(f, msg);
-    });
+    auto report =
+        nf::BuildNerfMap(request->map_dir, options,
+                         [&](double f, const std::string& msg) { return progress.Report(f, msg); });
     ThrowIfError(report.status());
     // Owned by the plugin, valid until the next build_map on this thread.
     thread_local std::string metrics;
@@ -222,7 +237,8 @@ nv_status BuildMap(const nv_build_request* request, const char** out_metrics_yam
 
 const char* LastError(void* handle) { return sdk::LastError(handle); }
 
-const nv_renderer_vtable_v1 kVtable = {Create, Destroy, Configure, LoadMap, Render, BuildMap, LastError};
+const nv_renderer_vtable_v1 kVtable = {Create, Destroy,  Configure, LoadMap,
+                                       Render, BuildMap, LastError};
 
 }  // namespace
 
@@ -235,7 +251,8 @@ extern "C" NV_PLUGIN_EXPORT int nerfvins_plugin_v1(nv_plugin_v1* out) {
   info.name = "nerf";
   info.version = kVersion;
   info.description =
-      "Multiresolution hash-grid radiance field (Mueller et al. 2022) trained and rendered on the CPU: "
+      "Multiresolution hash-grid radiance field (Mueller et al. 2022) trained and rendered on the "
+      "CPU: "
       "RGB + z-depth; build_map trains model.nvnerf from transforms.json";
   info.renderer = &kVtable;
   info.descriptor = nullptr;

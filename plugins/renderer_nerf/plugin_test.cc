@@ -29,7 +29,8 @@ constexpr const char* kTinyBuild =
     "threads: 2\n"
     "model: {grid: {levels: 4, log2_table_size: 12, max_resolution: 64}, hidden_width: 16}\n"
     "occupancy: {resolution: 32, warmup_iterations: 8, update_interval: 4}\n"
-    "train: {iterations: 20, batch_samples: 4096, min_batch_rays: 64, holdout_every: 4, progress: false}\n";
+    "train: {iterations: 20, batch_samples: 4096, min_batch_rays: 64, holdout_every: 4, progress: "
+    "false}\n";
 
 class NerfPlugin : public ::testing::Test {
  protected:
@@ -107,7 +108,8 @@ TEST_F(NerfPlugin, Identity) {
 
 TEST_F(NerfPlugin, BuildMapWritesModelAndMetrics) {
   EXPECT_TRUE(fs::exists(*map_dir_ + "/model.nvnerf"));
-  for (const char* key : {"psnr_heldout:", "ssim_heldout:", "train_seconds:", "iterations: 20", "heldout_frames: 2"})
+  for (const char* key :
+       {"psnr_heldout:", "ssim_heldout:", "train_seconds:", "iterations: 20", "heldout_frames: 2"})
     EXPECT_NE(metrics_->find(key), std::string::npos) << key << " missing in\n" << *metrics_;
 }
 
@@ -115,10 +117,12 @@ TEST_F(NerfPlugin, CreateWithBadYamlNamesTheKey) {
   void* h = reinterpret_cast<void*>(1);
   EXPECT_EQ(vt_->create("render: {min_transmittance: 2}", &h), NV_ERR_INVALID_ARGUMENT);
   EXPECT_EQ(h, nullptr);
-  EXPECT_NE(std::string(vt_->last_error(nullptr)).find("render.min_transmittance"), std::string::npos)
+  EXPECT_NE(std::string(vt_->last_error(nullptr)).find("render.min_transmittance"),
+            std::string::npos)
       << vt_->last_error(nullptr);
   EXPECT_EQ(vt_->create("model: {grid: {levls: 3}}", &h), NV_ERR_INVALID_ARGUMENT);
-  EXPECT_NE(std::string(vt_->last_error(nullptr)).find("model.grid.levls: unknown key"), std::string::npos)
+  EXPECT_NE(std::string(vt_->last_error(nullptr)).find("model.grid.levls: unknown key"),
+            std::string::npos)
       << vt_->last_error(nullptr);
 }
 
@@ -129,7 +133,8 @@ TEST_F(NerfPlugin, RenderBeforeLoadMapFails) {
   const nv_camera cam = Camera32x24();
   nv_render_result out{};
   EXPECT_EQ(vt_->render(h, &pose, &cam, &out), NV_ERR_FAILED_PRECONDITION);
-  EXPECT_NE(std::string(vt_->last_error(h)).find("load_map"), std::string::npos) << vt_->last_error(h);
+  EXPECT_NE(std::string(vt_->last_error(h)).find("load_map"), std::string::npos)
+      << vt_->last_error(h);
   vt_->destroy(h);
 }
 
@@ -183,12 +188,14 @@ TEST_F(NerfPlugin, LoadMapErrors) {
   };
   write(std::vector<char>(bytes.begin(), bytes.begin() + bytes.size() / 3));
   EXPECT_EQ(vt_->load_map(h, dir.c_str()), NV_ERR_DATA_LOSS);
-  EXPECT_NE(std::string(vt_->last_error(h)).find("truncated"), std::string::npos) << vt_->last_error(h);
+  EXPECT_NE(std::string(vt_->last_error(h)).find("truncated"), std::string::npos)
+      << vt_->last_error(h);
   std::vector<char> v2 = bytes;
   v2[8] = 2;
   write(v2);
   EXPECT_EQ(vt_->load_map(h, dir.c_str()), NV_ERR_FAILED_PRECONDITION);
-  EXPECT_NE(std::string(vt_->last_error(h)).find("version 2"), std::string::npos) << vt_->last_error(h);
+  EXPECT_NE(std::string(vt_->last_error(h)).find("version 2"), std::string::npos)
+      << vt_->last_error(h);
   // map.yaml naming another renderer.
   write(bytes);
   std::ofstream(dir + "/map.yaml") << "renderer: {name: mesh, version: \"1.0.0\"}\n";
@@ -222,7 +229,9 @@ TEST_F(NerfPlugin, BuildMapCanBeCancelled) {
     fs::copy(e.path(), dir / e.path().filename(), fs::copy_options::recursive);
   fs::remove(dir + "/model.nvnerf");
   int calls = 0;
-  auto cancel = [](void* user, double, const char*) -> int { return ++*static_cast<int*>(user) >= 2; };
+  auto cancel = [](void* user, double, const char*) -> int {
+    return ++*static_cast<int*>(user) >= 2;
+  };
   nv_build_request req{dir.c_str(), nullptr, kTinyBuild, cancel, &calls};
   const char* metrics = nullptr;
   EXPECT_EQ(vt_->build_map(&req, &metrics), NV_ERR_CANCELLED);

@@ -7,7 +7,8 @@
 
 namespace nerfvins::nerf {
 
-bool IntersectUnitCube(const Eigen::Vector3f& o, const Eigen::Vector3f& d, float t_min, float* t0, float* t1) {
+bool IntersectUnitCube(const Eigen::Vector3f& o, const Eigen::Vector3f& d, float t_min, float* t0,
+                       float* t1) {
   float lo = t_min, hi = std::numeric_limits<float>::max();
   for (int a = 0; a < 3; ++a) {
     if (std::abs(d[a]) < 1e-12f) {
@@ -28,10 +29,11 @@ bool IntersectUnitCube(const Eigen::Vector3f& o, const Eigen::Vector3f& d, float
 
 Result<SceneSpace> SceneSpace::Aabb(const Vec3& bmin, const Vec3& bmax) {
   if (!bmin.allFinite() || !bmax.allFinite() || !((bmax - bmin).minCoeff() > 0.0))
-    return InvalidArgumentError("scene bounds must be finite with max > min on every axis, got min (" +
-                                std::to_string(bmin.x()) + ", " + std::to_string(bmin.y()) + ", " +
-                                std::to_string(bmin.z()) + ") max (" + std::to_string(bmax.x()) + ", " +
-                                std::to_string(bmax.y()) + ", " + std::to_string(bmax.z()) + ")");
+    return InvalidArgumentError(
+        "scene bounds must be finite with max > min on every axis, got min (" +
+        std::to_string(bmin.x()) + ", " + std::to_string(bmin.y()) + ", " +
+        std::to_string(bmin.z()) + ") max (" + std::to_string(bmax.x()) + ", " +
+        std::to_string(bmax.y()) + ", " + std::to_string(bmax.z()) + ")");
   SceneSpace s;
   s.kind_ = Kind::kAabb;
   s.bounds_min_ = bmin;
@@ -57,7 +59,8 @@ Result<SceneSpace> SceneSpace::Ndc(const SE3d& T_map_ref, double near, double ax
   return s;
 }
 
-bool SceneSpace::ToModelRay(const Vec3& o, const Vec3& d, const Vec3& forward, ModelRay* ray) const {
+bool SceneSpace::ToModelRay(const Vec3& o, const Vec3& d, const Vec3& forward,
+                            ModelRay* ray) const {
   if (kind_ == Kind::kAabb) {
     ray->o = ((o - origin_) * scale_).cast<float>();
     ray->d = d.cast<float>();
@@ -69,9 +72,10 @@ bool SceneSpace::ToModelRay(const Vec3& o, const Vec3& d, const Vec3& forward, M
   const Vec3 d_ref = T_ref_map.q() * d;
   if (d_ref.z() <= 1e-9) return false;
   if (o_ref.z() < near_) o_ref += ((near_ - o_ref.z()) / d_ref.z()) * d_ref;
-  const Vec3 m0(0.5 * (ax_ * o_ref.x() / o_ref.z() + 1.0), 0.5 * (ay_ * o_ref.y() / o_ref.z() + 1.0),
-                0.5 * (2.0 - 2.0 * near_ / o_ref.z()));
-  const Vec3 m_inf(0.5 * (ax_ * d_ref.x() / d_ref.z() + 1.0), 0.5 * (ay_ * d_ref.y() / d_ref.z() + 1.0), 1.0);
+  const Vec3 m0(0.5 * (ax_ * o_ref.x() / o_ref.z() + 1.0),
+                0.5 * (ay_ * o_ref.y() / o_ref.z() + 1.0), 0.5 * (2.0 - 2.0 * near_ / o_ref.z()));
+  const Vec3 m_inf(0.5 * (ax_ * d_ref.x() / d_ref.z() + 1.0),
+                   0.5 * (ay_ * d_ref.y() / d_ref.z() + 1.0), 1.0);
   const Vec3 seg = m_inf - m0;
   const double len = seg.norm();
   if (!(len > 1e-12)) return false;
@@ -101,11 +105,13 @@ bool SceneSpace::MapToModel(const Vec3& p_map, Vec3* p) const {
   }
   const Vec3 q = T_map_ref_.inverse() * p_map;
   if (q.z() <= 1e-12) return false;  // behind the reference camera (in front of near: model z < 0)
-  *p = Vec3(0.5 * (ax_ * q.x() / q.z() + 1.0), 0.5 * (ay_ * q.y() / q.z() + 1.0), 1.0 - near_ / q.z());
+  *p = Vec3(0.5 * (ax_ * q.x() / q.z() + 1.0), 0.5 * (ay_ * q.y() / q.z() + 1.0),
+            1.0 - near_ / q.z());
   return true;
 }
 
-float SceneSpace::SampleDepth(const Eigen::Vector3f& p_model, const Vec3& origin, const Vec3& forward) const {
+float SceneSpace::SampleDepth(const Eigen::Vector3f& p_model, const Vec3& origin,
+                              const Vec3& forward) const {
   return static_cast<float>((ModelToMap(p_model.cast<double>()) - origin).dot(forward));
 }
 
@@ -137,7 +143,8 @@ Result<SceneSpace> SceneSpace::Deserialize(const std::array<double, 17>& v) {
   if (v[0] == 0.0) return Aabb(Vec3(v[1], v[2], v[3]), Vec3(v[4], v[5], v[6]));
   if (v[0] == 1.0) {
     const Quat q(v[4], v[1], v[2], v[3]);
-    if (std::abs(q.norm() - 1.0) > 1e-6) return DataLossError("ndc reference rotation is not a unit quaternion");
+    if (std::abs(q.norm() - 1.0) > 1e-6)
+      return DataLossError("ndc reference rotation is not a unit quaternion");
     return Ndc(SE3d(q, Vec3(v[5], v[6], v[7])), v[8], v[9], v[10]);
   }
   return DataLossError("unknown scene space kind " + std::to_string(v[0]));
@@ -147,8 +154,9 @@ std::string SceneSpace::ToString() const {
   std::ostringstream s;
   s.precision(4);
   if (kind_ == Kind::kAabb) {
-    s << "aabb min (" << bounds_min_.x() << ", " << bounds_min_.y() << ", " << bounds_min_.z() << ") max ("
-      << bounds_max_.x() << ", " << bounds_max_.y() << ", " << bounds_max_.z() << ") m";
+    s << "aabb min (" << bounds_min_.x() << ", " << bounds_min_.y() << ", " << bounds_min_.z()
+      << ") max (" << bounds_max_.x() << ", " << bounds_max_.y() << ", " << bounds_max_.z()
+      << ") m";
   } else {
     s << "ndc near " << near_ << " m, a = (" << ax_ << ", " << ay_ << ")";
   }

@@ -89,6 +89,7 @@ class SceneSpace {
 
 /// Intersects p(t) = o + t d with the unit cube; false if it misses or the
 /// intersection lies behind t_min.
-bool IntersectUnitCube(const Eigen::Vector3f& o, const Eigen::Vector3f& d, float t_min, float* t0, float* t1);
+bool IntersectUnitCube(const Eigen::Vector3f& o, const Eigen::Vector3f& d, float t_min, float* t0,
+                       float* t1);
 
 }  // namespace nerfvins::nerf

@@ -68,7 +68,8 @@ TEST(SceneSpace, NdcRaysMapBackOntoTheMapRay) {
       Vec3 back;
       ASSERT_TRUE(s->MapToModel(pw, &back));
       EXPECT_TRUE(back.isApprox(pm, 1e-4));
-      EXPECT_NEAR(s->SampleDepth(pm.cast<float>(), o, fwd), (pw - o).dot(fwd), 1e-3 * std::max(1.0, along));
+      EXPECT_NEAR(s->SampleDepth(pm.cast<float>(), o, fwd), (pw - o).dot(fwd),
+                  1e-3 * std::max(1.0, along));
     }
   }
   EXPECT_GT(tested, 30);

@@ -27,7 +27,8 @@ void DenseBackwardInputGeneric(const float* W, int M, int K, const float* dZ, in
   dx.noalias() = w.transpose() * dz;
 }
 
-void DenseAccumulateWeightGradGeneric(const float* dZ, int M, const float* A, int K, int n, float* dW) {
+void DenseAccumulateWeightGradGeneric(const float* dZ, int M, const float* A, int K, int n,
+                                      float* dW) {
   Eigen::Map<const Eigen::MatrixXf> dz(dZ, M, n);
   Eigen::Map<const Eigen::MatrixXf> a(A, K, n);
   Eigen::Map<Eigen::MatrixXf> dw(dW, M, K);
@@ -41,7 +42,8 @@ namespace {
 
 // RB row blocks of 8 outputs, NS samples at a time: RB * NS accumulators.
 template <int RB, int NS>
-NV_AVX2 inline void Tile(const float* W, int M, int K, const float* X, float* Y, int row0, bool relu) {
+NV_AVX2 inline void Tile(const float* W, int M, int K, const float* X, float* Y, int row0,
+                         bool relu) {
   __m256 acc[NS][RB];
   for (int s = 0; s < NS; ++s)
     for (int r = 0; r < RB; ++r) acc[s][r] = _mm256_setzero_ps();
@@ -65,14 +67,19 @@ NV_AVX2 inline void Tile(const float* W, int M, int K, const float* X, float* Y,
 
 // M multiple of 8: row blocks of up to 32 rows; samples in groups.
 template <int RB, int NS>
-NV_AVX2 void RowsBlock(const float* W, int M, int K, const float* X, int n, float* Y, int row0, bool relu) {
+NV_AVX2 void RowsBlock(const float* W, int M, int K, const float* X, int n, float* Y, int row0,
+                       bool relu) {
   int j = 0;
   for (; j + NS <= n; j += NS)
-    Tile<RB, NS>(W, M, K, X + static_cast<size_t>(j) * K, Y + static_cast<size_t>(j) * M, row0, relu);
-  for (; j < n; ++j) Tile<RB, 1>(W, M, K, X + static_cast<size_t>(j) * K, Y + static_cast<size_t>(j) * M, row0, relu);
+    Tile<RB, NS>(W, M, K, X + static_cast<size_t>(j) * K, Y + static_cast<size_t>(j) * M, row0,
+                 relu);
+  for (; j < n; ++j)
+    Tile<RB, 1>(W, M, K, X + static_cast<size_t>(j) * K, Y + static_cast<size_t>(j) * M, row0,
+                relu);
 }
 
-NV_AVX2 void DenseForwardAvx2Rows8(const float* W, int M, int K, const float* X, int n, float* Y, bool relu) {
+NV_AVX2 void DenseForwardAvx2Rows8(const float* W, int M, int K, const float* X, int n, float* Y,
+                                   bool relu) {
   int row = 0;
   for (; row + 32 <= M; row += 32) RowsBlock<4, 3>(W, M, K, X, n, Y, row, relu);
   for (; row + 16 <= M; row += 16) RowsBlock<2, 6>(W, M, K, X, n, Y, row, relu);
@@ -81,7 +88,8 @@ NV_AVX2 void DenseForwardAvx2Rows8(const float* W, int M, int K, const float* X,
 
 // Small M (e.g. the 3 colour outputs), K multiple of 8: dot products of the
 // rows of W (transposed once into Wt, row-major M x K) with each sample.
-NV_AVX2 void DenseForwardAvx2Dots(const float* W, int M, int K, const float* X, int n, float* Y, bool relu) {
+NV_AVX2 void DenseForwardAvx2Dots(const float* W, int M, int K, const float* X, int n, float* Y,
+                                  bool relu) {
   float Wt[8 * 256];
   for (int r = 0; r < M; ++r)
     for (int k = 0; k < K; ++k) Wt[r * K + k] = W[static_cast<size_t>(k) * M + r];
@@ -95,7 +103,8 @@ NV_AVX2 void DenseForwardAvx2Dots(const float* W, int M, int K, const float* X, 
         acc0 = _mm256_fmadd_ps(_mm256_loadu_ps(wr + k), _mm256_loadu_ps(x + k), acc0);
         acc1 = _mm256_fmadd_ps(_mm256_loadu_ps(wr + k + 8), _mm256_loadu_ps(x + k + 8), acc1);
       }
-      for (; k + 8 <= K; k += 8) acc0 = _mm256_fmadd_ps(_mm256_loadu_ps(wr + k), _mm256_loadu_ps(x + k), acc0);
+      for (; k + 8 <= K; k += 8)
+        acc0 = _mm256_fmadd_ps(_mm256_loadu_ps(wr + k), _mm256_loadu_ps(x + k), acc0);
       const __m256 a = _mm256_add_ps(acc0, acc1);
       __m128 h = _mm_add_ps(_mm256_castps256_ps128(a), _mm256_extractf128_ps(a, 1));
       h = _mm_add_ps(h, _mm_movehl_ps(h, h));
@@ -109,7 +118,8 @@ NV_AVX2 void DenseForwardAvx2Dots(const float* W, int M, int K, const float* X, 
 
 // dW tile of 8 RB rows x CB columns += sum_j dZ_j[rows] A_j[cols].
 template <int RB, int CB>
-NV_AVX2 inline void GradTile(const float* dZ, int M, const float* A, int K, int n, float* dW, int r0, int c0) {
+NV_AVX2 inline void GradTile(const float* dZ, int M, const float* A, int K, int n, float* dW,
+                             int r0, int c0) {
   __m256 acc[CB][RB];
   for (int c = 0; c < CB; ++c)
     for (int r = 0; r < RB; ++r) acc[c][r] = _mm256_setzero_ps();
@@ -135,16 +145,28 @@ NV_AVX2 void GradRows(const float* dZ, int M, const float* A, int K, int n, floa
   int c0 = 0;
   for (; c0 + 6 <= K; c0 += 6) GradTile<RB, 6>(dZ, M, A, K, n, dW, r0, c0);
   switch (K - c0) {
-    case 5: GradTile<RB, 5>(dZ, M, A, K, n, dW, r0, c0); break;
-    case 4: GradTile<RB, 4>(dZ, M, A, K, n, dW, r0, c0); break;
-    case 3: GradTile<RB, 3>(dZ, M, A, K, n, dW, r0, c0); break;
-    case 2: GradTile<RB, 2>(dZ, M, A, K, n, dW, r0, c0); break;
-    case 1: GradTile<RB, 1>(dZ, M, A, K, n, dW, r0, c0); break;
-    default: break;
+    case 5:
+      GradTile<RB, 5>(dZ, M, A, K, n, dW, r0, c0);
+      break;
+    case 4:
+      GradTile<RB, 4>(dZ, M, A, K, n, dW, r0, c0);
+      break;
+    case 3:
+      GradTile<RB, 3>(dZ, M, A, K, n, dW, r0, c0);
+      break;
+    case 2:
+      GradTile<RB, 2>(dZ, M, A, K, n, dW, r0, c0);
+      break;
+    case 1:
+      GradTile<RB, 1>(dZ, M, A, K, n, dW, r0, c0);
+      break;
+    default:
+      break;
   }
 }
 
-NV_AVX2 void DenseAccumulateWeightGradAvx2(const float* dZ, int M, const float* A, int K, int n, float* dW) {
+NV_AVX2 void DenseAccumulateWeightGradAvx2(const float* dZ, int M, const float* A, int K, int n,
+                                           float* dW) {
   // Blocks of samples small enough that dZ and A of a block stay in L1/L2
   // while every tile of dW streams over them.
   constexpr int kBlock = 128;
@@ -182,9 +204,11 @@ NV_AVX2 void EncodeLevelF2Avx2(int resolution, bool dense, uint32_t hash_mask, c
   const __m256i mask = _mm256_set1_epi32(static_cast<int>(hash_mask));
   const __m256i one_i = _mm256_set1_epi32(1);
   const uint32_t sy = dense ? static_cast<uint32_t>(resolution + 1) : 2654435761u;
-  const uint32_t sz = dense ? static_cast<uint32_t>(resolution + 1) * static_cast<uint32_t>(resolution + 1)
-                            : 805459861u;
-  const __m256i vsy = _mm256_set1_epi32(static_cast<int>(sy)), vsz = _mm256_set1_epi32(static_cast<int>(sz));
+  const uint32_t sz =
+      dense ? static_cast<uint32_t>(resolution + 1) * static_cast<uint32_t>(resolution + 1)
+            : 805459861u;
+  const __m256i vsy = _mm256_set1_epi32(static_cast<int>(sy)),
+                vsz = _mm256_set1_epi32(static_cast<int>(sz));
   alignas(32) float px[8], py[8], pz[8], o0[8], o1[8];
   for (int i0 = 0; i0 < n; i0 += 8) {
     const int cnt = n - i0 < 8 ? n - i0 : 8;
@@ -241,8 +265,9 @@ NV_AVX2 void EncodeLevelF2Avx2(int resolution, bool dense, uint32_t hash_mask, c
 
 #define NV_AVX2_F16C __attribute__((target("avx2,fma,f16c")))
 
-NV_AVX2_F16C void EncodeLevelF2HalfAvx2(int resolution, bool dense, uint32_t hash_mask, const uint16_t* table,
-                                        const float* xyz, int n, float* out, int out_stride) {
+NV_AVX2_F16C void EncodeLevelF2HalfAvx2(int resolution, bool dense, uint32_t hash_mask,
+                                        const uint16_t* table, const float* xyz, int n, float* out,
+                                        int out_stride) {
   const __m256 N = _mm256_set1_ps(static_cast<float>(resolution));
   const __m256 zero = _mm256_setzero_ps(), one = _mm256_set1_ps(1.0f);
   const __m256i nmax = _mm256_set1_epi32(resolution - 1);
@@ -250,9 +275,11 @@ NV_AVX2_F16C void EncodeLevelF2HalfAvx2(int resolution, bool dense, uint32_t has
   const __m256i low16 = _mm256_set1_epi32(0xFFFF);
   const __m256i one_i = _mm256_set1_epi32(1);
   const uint32_t sy = dense ? static_cast<uint32_t>(resolution + 1) : 2654435761u;
-  const uint32_t sz = dense ? static_cast<uint32_t>(resolution + 1) * static_cast<uint32_t>(resolution + 1)
-                            : 805459861u;
-  const __m256i vsy = _mm256_set1_epi32(static_cast<int>(sy)), vsz = _mm256_set1_epi32(static_cast<int>(sz));
+  const uint32_t sz =
+      dense ? static_cast<uint32_t>(resolution + 1) * static_cast<uint32_t>(resolution + 1)
+            : 805459861u;
+  const __m256i vsy = _mm256_set1_epi32(static_cast<int>(sy)),
+                vsz = _mm256_set1_epi32(static_cast<int>(sz));
   const int* rows = reinterpret_cast<const int*>(table);
   alignas(32) float px[8], py[8], pz[8], o0[8], o1[8];
   for (int i0 = 0; i0 < n; i0 += 8) {
@@ -342,7 +369,8 @@ void DenseBackwardInput(const float* W, int M, int K, const float* dZ, int n, fl
     thread_local std::vector<float> Wt;
     Wt.resize(static_cast<size_t>(M) * K);
     for (int k = 0; k < K; ++k)
-      for (int m = 0; m < M; ++m) Wt[static_cast<size_t>(m) * K + k] = W[static_cast<size_t>(k) * M + m];
+      for (int m = 0; m < M; ++m)
+        Wt[static_cast<size_t>(m) * K + k] = W[static_cast<size_t>(k) * M + m];
     return DenseForward(Wt.data(), K, M, dZ, n, dX, false);
   }
   DenseBackwardInputGeneric(W, M, K, dZ, n, dX);
@@ -353,16 +381,16 @@ void DenseAccumulateWeightGrad(const float* dZ, int M, const float* A, int K, in
   DenseAccumulateWeightGradGeneric(dZ, M, A, K, n, dW);
 }
 
-bool EncodeLevelF2Simd(int resolution, bool dense, uint32_t hash_mask, const float* table, const float* xyz, int n,
-                       float* out, int out_stride) {
+bool EncodeLevelF2Simd(int resolution, bool dense, uint32_t hash_mask, const float* table,
+                       const float* xyz, int n, float* out, int out_stride) {
   if (!UseAvx2()) return false;
   // Row indices times 2 must stay below 2^31 for the 32-bit gathers.
   EncodeLevelF2Avx2(resolution, dense, hash_mask, table, xyz, n, out, out_stride);
   return true;
 }
 
-bool EncodeLevelF2HalfSimd(int resolution, bool dense, uint32_t hash_mask, const uint16_t* table, const float* xyz,
-                           int n, float* out, int out_stride) {
+bool EncodeLevelF2HalfSimd(int resolution, bool dense, uint32_t hash_mask, const uint16_t* table,
+                           const float* xyz, int n, float* out, int out_stride) {
   if (!UseF16c()) return false;
   EncodeLevelF2HalfAvx2(resolution, dense, hash_mask, table, xyz, n, out, out_stride);
   return true;
@@ -380,8 +408,12 @@ const char* SimdImplementation() { return UseAvx2() ? "avx2-fma" : "generic"; }
 
 #else
 
-bool EncodeLevelF2Simd(int, bool, uint32_t, const float*, const float*, int, float*, int) { return false; }
-bool EncodeLevelF2HalfSimd(int, bool, uint32_t, const uint16_t*, const float*, int, float*, int) { return false; }
+bool EncodeLevelF2Simd(int, bool, uint32_t, const float*, const float*, int, float*, int) {
+  return false;
+}
+bool EncodeLevelF2HalfSimd(int, bool, uint32_t, const uint16_t*, const float*, int, float*, int) {
+  return false;
+}
 bool FloatToHalf(const float*, size_t, uint16_t*) { return false; }
 bool SimdAvx2Enabled() { return false; }
 

@@ -30,20 +30,21 @@ void DenseBackwardInputGeneric(const float* W, int M, int K, const float* dZ, in
 
 /// dW += dZ A^T (M x K) for dZ (M x n) and A (K x n): the weight gradient of Y = W A.
 void DenseAccumulateWeightGrad(const float* dZ, int M, const float* A, int K, int n, float* dW);
-void DenseAccumulateWeightGradGeneric(const float* dZ, int M, const float* A, int K, int n, float* dW);
+void DenseAccumulateWeightGradGeneric(const float* dZ, int M, const float* A, int K, int n,
+                                      float* dW);
 
 /// One level of the hash encoding with 2 features per entry (hash_grid.h):
 /// out[i * out_stride + 0, 1] = trilinear interpolation of the table at
 /// xyz[3 i .. 3 i + 2] * resolution. Returns false (nothing written) when the
 /// CPU has no AVX2/FMA; the caller then runs its scalar code.
-bool EncodeLevelF2Simd(int resolution, bool dense, uint32_t hash_mask, const float* table, const float* xyz, int n,
-                       float* out, int out_stride);
+bool EncodeLevelF2Simd(int resolution, bool dense, uint32_t hash_mask, const float* table,
+                       const float* xyz, int n, float* out, int out_stride);
 
 /// As EncodeLevelF2Simd with the table in IEEE half precision (2 halves per
 /// row, feature 0 in the low 16 bits). Needs AVX2 + FMA + F16C; returns false
 /// (nothing written) otherwise.
-bool EncodeLevelF2HalfSimd(int resolution, bool dense, uint32_t hash_mask, const uint16_t* table, const float* xyz,
-                           int n, float* out, int out_stride);
+bool EncodeLevelF2HalfSimd(int resolution, bool dense, uint32_t hash_mask, const uint16_t* table,
+                           const float* xyz, int n, float* out, int out_stride);
 
 /// float -> IEEE half (round to nearest even); false without F16C.
 bool FloatToHalf(const float* src, size_t n, uint16_t* dst);

@@ -89,7 +89,9 @@ void HitSphere(const Vec3& o, const Vec3& d, Hit* h) {
 }
 
 double Checker(double u, double v, double size) {
-  return (static_cast<int>(std::floor(u / size)) + static_cast<int>(std::floor(v / size))) & 1 ? 1.0 : 0.0;
+  return (static_cast<int>(std::floor(u / size)) + static_cast<int>(std::floor(v / size))) & 1
+             ? 1.0
+             : 0.0;
 }
 
 Vec3 Mix(const Vec3& a, const Vec3& b, double t) { return a + (b - a) * t; }
@@ -99,24 +101,29 @@ Vec3 Albedo(int m, const Vec3& p) {
   switch (m) {
     case 0: {  // floor: checker tiles with a soft gradient
       const double c = Checker(p.x() + 2.0, p.y() + 2.0, 0.4);
-      return Mix(Vec3(0.75, 0.7, 0.6), Vec3(0.3, 0.25, 0.22), c) * (0.85 + 0.15 * std::sin(1.3 * p.x()));
+      return Mix(Vec3(0.75, 0.7, 0.6), Vec3(0.3, 0.25, 0.22), c) *
+             (0.85 + 0.15 * std::sin(1.3 * p.x()));
     }
     case 1:  // ceiling
       return Vec3(0.85, 0.85, 0.8) * (0.9 + 0.1 * std::cos(2.0 * p.x() + p.y()));
     case 9:  // table: wood-like stripes
-      return Mix(Vec3(0.55, 0.35, 0.18), Vec3(0.35, 0.2, 0.1), 0.5 + 0.5 * std::sin(18.0 * p.x() + 3.0 * std::sin(4.0 * p.y())));
+      return Mix(Vec3(0.55, 0.35, 0.18), Vec3(0.35, 0.2, 0.1),
+                 0.5 + 0.5 * std::sin(18.0 * p.x() + 3.0 * std::sin(4.0 * p.y())));
     case 10: {  // cube: coloured checker
       const double c = Checker(p.x() + p.z(), p.y() + p.z(), 0.1);
       return Mix(Vec3(0.9, 0.15, 0.1), Vec3(0.95, 0.85, 0.2), c);
     }
     case 8: {  // sphere: bands
       const Vec3 q = (p - kSphereC) / kSphereR;
-      return Mix(Vec3(0.1, 0.3, 0.8), Vec3(0.9, 0.9, 0.95), 0.5 + 0.5 * std::sin(12.0 * q.z() + 4.0 * std::atan2(q.y(), q.x())));
+      return Mix(Vec3(0.1, 0.3, 0.8), Vec3(0.9, 0.9, 0.95),
+                 0.5 + 0.5 * std::sin(12.0 * q.z() + 4.0 * std::atan2(q.y(), q.x())));
     }
     default: {  // walls: per-wall hue, posters (squares) and stripes
       const double u = (m == 2 || m == 3) ? p.y() : p.x();
-      const Vec3 base = m == 2 ? Vec3(0.7, 0.55, 0.5) : m == 3 ? Vec3(0.5, 0.65, 0.55) : m == 4 ? Vec3(0.55, 0.55, 0.75)
-                                                                                          : Vec3(0.75, 0.7, 0.45);
+      const Vec3 base = m == 2   ? Vec3(0.7, 0.55, 0.5)
+                        : m == 3 ? Vec3(0.5, 0.65, 0.55)
+                        : m == 4 ? Vec3(0.55, 0.55, 0.75)
+                                 : Vec3(0.75, 0.7, 0.45);
       Vec3 c = base * (0.8 + 0.2 * std::sin(5.0 * u + 2.0 * p.z()));
       // A poster: a 1.0 x 0.7 m rectangle with a coarse checker.
       if (std::abs(u - 0.3) < 0.5 && std::abs(p.z() - 1.4) < 0.35)
@@ -136,8 +143,9 @@ void SyntheticBounds(Vec3* bmin, Vec3* bmax) {
 Camera SyntheticCamera(const SyntheticSceneOptions& o) {
   const double f = 0.5 * o.width / std::tan(0.5 * o.hfov_deg * M_PI / 180.0);
   const Vec4 d = o.distortion ? Vec4(-0.05, 0.01, 0.0005, -0.0003) : Vec4::Zero();
-  auto c = Camera::Create(o.width, o.height, f, f, 0.5 * (o.width - 1) + 0.3, 0.5 * (o.height - 1) - 0.2,
-                          o.distortion ? DistortionModel::kRadtan : DistortionModel::kNone, d);
+  auto c =
+      Camera::Create(o.width, o.height, f, f, 0.5 * (o.width - 1) + 0.3, 0.5 * (o.height - 1) - 0.2,
+                     o.distortion ? DistortionModel::kRadtan : DistortionModel::kNone, d);
   return *c;
 }
 
@@ -146,9 +154,9 @@ SE3d SyntheticPose(const SyntheticSceneOptions& o, int i) {
   const Vec3 target(0.0, 0.0, 0.8 + 0.1 * std::sin(3 * a));
   const Vec3 p(o.orbit_radius * std::cos(a), o.orbit_radius * std::sin(a) * 1.1,
                o.orbit_height + 0.15 * std::sin(2 * a + 0.5));
-  const Vec3 z = (target - p).normalized();  // camera forward
+  const Vec3 z = (target - p).normalized();            // camera forward
   const Vec3 x = z.cross(Vec3(0, 0, 1)).normalized();  // right
-  const Vec3 y = z.cross(x);  // down
+  const Vec3 y = z.cross(x);                           // down
   Mat3 R;
   R.col(0) = x;
   R.col(1) = y;
@@ -156,7 +164,8 @@ SE3d SyntheticPose(const SyntheticSceneOptions& o, int i) {
   return SE3d(R, p);
 }
 
-void RenderSynthetic(const SE3d& T, const Camera& cam, cv::Mat* rgb, cv::Mat* depth, int supersample) {
+void RenderSynthetic(const SE3d& T, const Camera& cam, cv::Mat* rgb, cv::Mat* depth,
+                     int supersample) {
   *rgb = cv::Mat(cam.height(), cam.width(), CV_8UC3);
   if (depth) *depth = cv::Mat(cam.height(), cam.width(), CV_32F, cv::Scalar(0));
   const Mat3 R = T.R();
@@ -192,7 +201,8 @@ void RenderSynthetic(const SE3d& T, const Camera& cam, cv::Mat* rgb, cv::Mat* de
         }
       cv::Vec3b& px = rgb->at<cv::Vec3b>(v, u);
       const Vec3 c = n ? Vec3(sum / n) : Vec3::Zero();
-      for (int k = 0; k < 3; ++k) px[k] = static_cast<uint8_t>(std::lround(255.0 * std::min(1.0, std::max(0.0, c[k]))));
+      for (int k = 0; k < 3; ++k)
+        px[k] = static_cast<uint8_t>(std::lround(255.0 * std::min(1.0, std::max(0.0, c[k]))));
       Vec3 cc;
       double z;
       if (depth && cast(u, v, &cc, &z)) depth->at<float>(v, u) = static_cast<float>(z);
@@ -218,7 +228,8 @@ Status WriteSyntheticMap(const std::string& dir, const SyntheticSceneOptions& o)
     cv::Mat rgb, bgr;
     RenderSynthetic(kf.T_map_cam, cam, &rgb);
     cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
-    if (!cv::imwrite((fs::path(dir) / name).string(), bgr)) return InternalError("cannot write image " + std::string(name));
+    if (!cv::imwrite((fs::path(dir) / name).string(), bgr))
+      return InternalError("cannot write image " + std::string(name));
     frames.push_back(std::move(kf));
   }
   Vec3 bmin, bmax;
@@ -226,8 +237,8 @@ Status WriteSyntheticMap(const std::string& dir, const SyntheticSceneOptions& o)
   // A little slack so the walls are inside the field, not on its faces.
   bmin -= Vec3::Constant(0.05);
   bmax += Vec3::Constant(0.05);
-  return WriteTransformsJson((fs::path(dir) / "transforms.json").string(), frames, o.write_bounds ? &bmin : nullptr,
-                             o.write_bounds ? &bmax : nullptr);
+  return WriteTransformsJson((fs::path(dir) / "transforms.json").string(), frames,
+                             o.write_bounds ? &bmin : nullptr, o.write_bounds ? &bmax : nullptr);
 }
 
 }  // namespace nerfvins::nerf

@@ -34,8 +34,8 @@ SE3d SyntheticPose(const SyntheticSceneOptions& o, int i);
 /// Ray casts the scene: RGB (CV_8UC3, R G B order; the mean of
 /// supersample x supersample rays spread over the pixel, i.e. anti-aliased
 /// like a real camera) and z-depth (CV_32F) of the pixel centre.
-void RenderSynthetic(const SE3d& T_map_cam, const Camera& camera, cv::Mat* rgb, cv::Mat* depth = nullptr,
-                     int supersample = 3);
+void RenderSynthetic(const SE3d& T_map_cam, const Camera& camera, cv::Mat* rgb,
+                     cv::Mat* depth = nullptr, int supersample = 3);
 
 /// Writes <dir>/images/%06d.png and <dir>/transforms.json.
 Status WriteSyntheticMap(const std::string& dir, const SyntheticSceneOptions& o);

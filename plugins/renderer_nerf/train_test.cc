@@ -61,15 +61,20 @@ TEST(TrainSynthetic, TinySceneLearnsHeldOutViews) {
   Trainer& t = **trainer;
   ASSERT_EQ(t.heldout_frames().size(), 5u);
 
-  auto before = EvaluateField(t.field(), scene.keyframes, t.heldout_frames(), options.render, t.pool());
+  auto before =
+      EvaluateField(t.field(), scene.keyframes, t.heldout_frames(), options.render, t.pool());
   ASSERT_TRUE(before.ok());
   const auto t0 = std::chrono::steady_clock::now();
   ASSERT_TRUE(t.Run(nullptr).ok());
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  auto after = EvaluateField(t.field(), scene.keyframes, t.heldout_frames(), options.render, t.pool());
+  const double seconds =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  auto after =
+      EvaluateField(t.field(), scene.keyframes, t.heldout_frames(), options.render, t.pool());
   ASSERT_TRUE(after.ok());
-  std::printf("held-out PSNR untrained %.2f dB -> trained %.2f dB (SSIM %.3f -> %.3f), %d iterations in %.1f s\n",
-              before->psnr, after->psnr, before->ssim, after->ssim, t.stats().iteration, seconds);
+  std::printf(
+      "held-out PSNR untrained %.2f dB -> trained %.2f dB (SSIM %.3f -> %.3f), %d iterations in "
+      "%.1f s\n",
+      before->psnr, after->psnr, before->ssim, after->ssim, t.stats().iteration, seconds);
   EXPECT_LE(before->psnr, 12.0);
   EXPECT_GE(after->psnr, 20.0);
   EXPECT_GT(after->ssim, before->ssim);
@@ -86,7 +91,8 @@ TEST(TrainSynthetic, TinySceneLearnsHeldOutViews) {
   RenderSynthetic(f.T_map_cam, f.camera, &rgb, &depth_gt);
   std::vector<double> err;
   for (int i = 0; i < img.width * img.height; ++i)
-    if (img.depth[i] > 0) err.push_back(std::abs(img.depth[i] - depth_gt.at<float>(i / img.width, i % img.width)));
+    if (img.depth[i] > 0)
+      err.push_back(std::abs(img.depth[i] - depth_gt.at<float>(i / img.width, i % img.width)));
   ASSERT_GT(err.size(), size_t(img.width * img.height / 2));
   std::nth_element(err.begin(), err.begin() + err.size() / 2, err.end());
   std::printf("median |depth error| %.3f m on %zu pixels\n", err[err.size() / 2], err.size());
@@ -117,7 +123,9 @@ TEST(TrainSynthetic, DeterministicForSeedAndThreads) {
   o.train.seed = 2;
   auto t = Trainer::Create(o, &scene.keyframes);
   ASSERT_TRUE((*t)->Run(nullptr).ok());
-  EXPECT_NE((*t)->field().model.mlp_params(), std::vector<float>(params[0].end() - (*t)->field().model.mlp_params().size(), params[0].end()));
+  EXPECT_NE((*t)->field().model.mlp_params(),
+            std::vector<float>(params[0].end() - (*t)->field().model.mlp_params().size(),
+                               params[0].end()));
 }
 
 TEST(TrainSynthetic, HoldOutSplit) {

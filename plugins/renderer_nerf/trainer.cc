@@ -23,7 +23,9 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-double Seconds(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
+double Seconds(Clock::time_point a, Clock::time_point b) {
+  return std::chrono::duration<double>(b - a).count();
+}
 
 // SplitMix64: decorrelated seeds for (seed, iteration, chunk).
 uint64_t Mix(uint64_t x) {
@@ -32,7 +34,9 @@ uint64_t Mix(uint64_t x) {
   x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
   return x ^ (x >> 31);
 }
-uint64_t SeedFor(uint64_t seed, uint64_t a, uint64_t b) { return Mix(Mix(Mix(seed) ^ a) ^ (b * 0x632BE59BD9B4E019ull)); }
+uint64_t SeedFor(uint64_t seed, uint64_t a, uint64_t b) {
+  return Mix(Mix(Mix(seed) ^ a) ^ (b * 0x632BE59BD9B4E019ull));
+}
 
 std::string FormatDuration(double s) {
   if (!std::isfinite(s) || s < 0) return "?";
@@ -63,7 +67,8 @@ inline float Sigmoid(float x) { return 1.0f / (1.0f + std::exp(-x)); }
 // Scene space
 // ---------------------------------------------------------------------------
 
-Result<SceneSpace> MakeSceneSpace(const SceneOptions& o, const KeyframeSet& kf, const std::vector<int>& frames) {
+Result<SceneSpace> MakeSceneSpace(const SceneOptions& o, const KeyframeSet& kf,
+                                  const std::vector<int>& frames) {
   if (frames.empty()) return InvalidArgumentError("no training keyframes");
   if (o.space == "ndc") {
     Vec3 mean_p = Vec3::Zero(), mean_z = Vec3::Zero(), mean_y = Vec3::Zero();
@@ -81,10 +86,12 @@ Result<SceneSpace> MakeSceneSpace(const SceneOptions& o, const KeyframeSet& kf, 
     mean_p /= n;
     ax /= n * o.ndc_fov_scale;
     ay /= n * o.ndc_fov_scale;
-    if (mean_z.norm() < 1e-6) return InvalidArgumentError("scene.space ndc: the keyframes do not face one direction");
+    if (mean_z.norm() < 1e-6)
+      return InvalidArgumentError("scene.space ndc: the keyframes do not face one direction");
     const Vec3 z = mean_z.normalized();
     const Vec3 x = mean_y.cross(z);
-    if (x.norm() < 1e-6) return InvalidArgumentError("scene.space ndc: degenerate mean camera orientation");
+    if (x.norm() < 1e-6)
+      return InvalidArgumentError("scene.space ndc: degenerate mean camera orientation");
     Mat3 R;
     R.col(0) = x.normalized();
     R.col(2) = z;
@@ -115,8 +122,9 @@ Result<SceneSpace> MakeSceneSpace(const SceneOptions& o, const KeyframeSet& kf, 
 // Evaluation
 // ---------------------------------------------------------------------------
 
-Result<EvalResult> EvaluateField(const NerfField& field, const KeyframeSet& kf, const std::vector<int>& frames,
-                                 const RenderOptions& options, ThreadPool* pool, const std::string& output_dir) {
+Result<EvalResult> EvaluateField(const NerfField& field, const KeyframeSet& kf,
+                                 const std::vector<int>& frames, const RenderOptions& options,
+                                 ThreadPool* pool, const std::string& output_dir) {
   EvalResult r;
   if (frames.empty()) return r;
   FieldRenderer renderer(pool);
@@ -124,11 +132,13 @@ Result<EvalResult> EvaluateField(const NerfField& field, const KeyframeSet& kf, 
   if (!output_dir.empty()) {
     std::error_code ec;
     std::filesystem::create_directories(output_dir, ec);
-    if (ec) return InternalError("cannot create eval_output_dir '" + output_dir + "': " + ec.message());
+    if (ec)
+      return InternalError("cannot create eval_output_dir '" + output_dir + "': " + ec.message());
   }
   for (int i : frames) {
     const Keyframe& f = kf.frames[i];
-    if (f.rgb.empty()) return FailedPreconditionError("EvaluateField: keyframe images are not loaded");
+    if (f.rgb.empty())
+      return FailedPreconditionError("EvaluateField: keyframe images are not loaded");
     RenderTiming timing;
     NV_RETURN_IF_ERROR(renderer.Render(field, f.T_map_cam, f.camera, options, &img, &timing));
     cv::Mat pred(img.height, img.width, CV_32FC3, img.rgb.data());
@@ -170,8 +180,8 @@ struct Trainer::Chunk {
 };
 
 struct Trainer::Worker {
-  std::vector<float> ts, dts, sigma, logit_ok, target, enc, hidden, dens, cin, cact, logits, rgb, d_rgb, d_sigma,
-      d_logits, d_cin, d_dens, scratch;
+  std::vector<float> ts, dts, sigma, logit_ok, target, enc, hidden, dens, cin, cact, logits, rgb,
+      d_rgb, d_sigma, d_logits, d_cin, d_dens, scratch;
   std::vector<int> ray_first, ray_frame;
   std::vector<float> ray_sh;
   EvalBuffers eval;
@@ -181,19 +191,23 @@ struct Trainer::Worker {
 std::string TrainTiming::ToString(int it) const {
   const double n = std::max(1, it);
   char s[512];
-  std::snprintf(s, sizeof(s),
-                "cpu ms/iteration: march %.1f, encode %.1f, density fwd %.1f, colour fwd %.1f, composite %.1f, "
-                "colour bwd %.1f, density bwd %.1f, grid bwd %.1f, adam %.1f, occupancy %.1f (total %.1f)",
-                march / n, encode / n, density_fwd / n, color_fwd / n, composite / n, color_bwd / n, density_bwd / n,
-                grid_bwd / n, adam / n, occupancy / n, Total() / n);
+  std::snprintf(
+      s, sizeof(s),
+      "cpu ms/iteration: march %.1f, encode %.1f, density fwd %.1f, colour fwd %.1f, composite "
+      "%.1f, "
+      "colour bwd %.1f, density bwd %.1f, grid bwd %.1f, adam %.1f, occupancy %.1f (total %.1f)",
+      march / n, encode / n, density_fwd / n, color_fwd / n, composite / n, color_bwd / n,
+      density_bwd / n, grid_bwd / n, adam / n, occupancy / n, Total() / n);
   return s;
 }
 
 Trainer::~Trainer() = default;
 
-Result<std::unique_ptr<Trainer>> Trainer::Create(const NerfOptions& options, const KeyframeSet* keyframes) {
+Result<std::unique_ptr<Trainer>> Trainer::Create(const NerfOptions& options,
+                                                 const KeyframeSet* keyframes) {
   NV_RETURN_IF_ERROR(options.Validate());
-  if (keyframes == nullptr || keyframes->frames.empty()) return InvalidArgumentError("no keyframes to train on");
+  if (keyframes == nullptr || keyframes->frames.empty())
+    return InvalidArgumentError("no keyframes to train on");
   std::unique_ptr<Trainer> t(new Trainer());
   t->options_ = options;
   t->keyframes_ = keyframes;
@@ -206,14 +220,16 @@ Status Trainer::Init() {
   const int n = static_cast<int>(frames.size());
   const int every = options_.train.holdout_every;
   for (int i = 0; i < n; ++i) {
-    if (frames[i].rgb.empty()) return FailedPreconditionError("keyframe " + std::to_string(i) + " has no image");
+    if (frames[i].rgb.empty())
+      return FailedPreconditionError("keyframe " + std::to_string(i) + " has no image");
     // Frames 0, every, 2 every, ... are held out (the LLFF / NeRF convention).
     if (every >= 2 && n >= 2 && i % every == 0)
       heldout_frames_.push_back(i);
     else
       train_frames_.push_back(i);
   }
-  if (train_frames_.empty()) return InvalidArgumentError("train.holdout_every leaves no training keyframes");
+  if (train_frames_.empty())
+    return InvalidArgumentError("train.holdout_every leaves no training keyframes");
 
   // One bearing table per distinct camera.
   frame_bearing_.assign(n, -1);
@@ -262,8 +278,9 @@ void Trainer::ComputeVisibility() {
   std::vector<Cam> cs;
   for (int i : cams) {
     const Keyframe& f = keyframes_->frames[i];
-    cs.push_back({f.T_map_cam.R().transpose(), f.T_map_cam.p(), f.camera.fx(), f.camera.fy(), f.camera.cx(),
-                  f.camera.cy(), double(f.camera.width()), double(f.camera.height())});
+    cs.push_back({f.T_map_cam.R().transpose(), f.T_map_cam.p(), f.camera.fx(), f.camera.fy(),
+                  f.camera.cx(), f.camera.cy(), double(f.camera.width()),
+                  double(f.camera.height())});
   }
   std::vector<uint8_t>& vis = g.visible();
   pool_->ParallelFor(R, [&](int z, int) {
@@ -337,7 +354,8 @@ void Trainer::ProcessChunk(int c, int n_rays, Worker* w) {
   const float min_T = static_cast<float>(to.min_transmittance);
   const float huber_delta = static_cast<float>(to.huber_delta);
   const float logit_max = static_cast<float>(options_.model.density_logit_max);
-  std::mt19937_64 rng(SeedFor(static_cast<uint64_t>(to.seed), static_cast<uint64_t>(iteration_), c));
+  std::mt19937_64 rng(
+      SeedFor(static_cast<uint64_t>(to.seed), static_cast<uint64_t>(iteration_), c));
   std::uniform_int_distribution<int> pick_frame(0, static_cast<int>(train_frames_.size()) - 1);
   std::uniform_real_distribution<float> uni(0.0f, 1.0f);
 
@@ -375,7 +393,8 @@ void Trainer::ProcessChunk(int c, int n_rays, Worker* w) {
     ModelRay ray;
     if (!field_.space.ToModelRay(f->T_map_cam.p(), d, R.col(2), &ray)) continue;
     float t = ray.t_near + jitter * mp.StepAt(ray.t_near);
-    const int m = MarchRay(field_.occupancy, ray.o, ray.d, &t, ray.t_far, mp, max_spr, ts_buf.data(), dts_buf.data());
+    const int m = MarchRay(field_.occupancy, ray.o, ray.d, &t, ray.t_far, mp, max_spr,
+                           ts_buf.data(), dts_buf.data());
     const uint8_t* px = f->rgb.ptr<uint8_t>(v) + 3 * u;
     for (int q = 0; q < 3; ++q) w->target.push_back(px[q] / 255.0f);
     float sh[kShCoefficients];
@@ -409,7 +428,8 @@ void Trainer::ProcessChunk(int c, int n_rays, Worker* w) {
   grow(w->scratch, model.density_mlp().ScratchSize(n));
   model.grid().Encode(ch.pos.data(), n, w->enc.data(), E);
   lap(&tm.encode);
-  model.density_mlp().ForwardTrain(model.density_params(), w->enc.data(), n, w->hidden.data(), w->dens.data());
+  model.density_mlp().ForwardTrain(model.density_params(), w->enc.data(), n, w->hidden.data(),
+                                   w->dens.data());
   for (int s = 0; s < n; ++s) w->sigma[s] = model.Sigma(w->dens[size_t(s) * D]);
   lap(&tm.density_fwd);
 
@@ -454,7 +474,8 @@ void Trainer::ProcessChunk(int c, int n_rays, Worker* w) {
       std::copy_n(&w->dens[size_t(D) * s], D, dst);
       std::copy_n(&w->ray_sh[size_t(kShCoefficients) * r], kShCoefficients, dst + D);
     }
-  model.color_mlp().ForwardTrain(model.color_params(), w->cin.data(), m, w->cact.data(), w->logits.data());
+  model.color_mlp().ForwardTrain(model.color_params(), w->cin.data(), m, w->cact.data(),
+                                 w->logits.data());
   for (int i = 0; i < 3 * m; ++i) w->rgb[i] = Sigmoid(w->logits[i]);
   lap(&tm.color_fwd);
 
@@ -462,8 +483,10 @@ void Trainer::ProcessChunk(int c, int n_rays, Worker* w) {
   const float inv = 1.0f / (3.0f * static_cast<float>(n_rays));
   // The distortion loss ramps up over twice the occupancy warm-up: at the start
   // every ray is fog and the loss would drive the field transparent.
-  const double ramp = std::min(1.0, (iteration_ + 1.0) / std::max(1.0, 2.0 * options_.occupancy.warmup_iterations));
-  const float dist_scale = static_cast<float>(to.distortion_weight * ramp) / static_cast<float>(n_rays);
+  const double ramp =
+      std::min(1.0, (iteration_ + 1.0) / std::max(1.0, 2.0 * options_.occupancy.warmup_iterations));
+  const float dist_scale =
+      static_cast<float>(to.distortion_weight * ramp) / static_cast<float>(n_rays);
   for (int r = 0; r < rays; ++r) {
     const int s0 = kept_first[r], ns = kept_first[r + 1] - s0;
     const CompositeResult cr =
@@ -479,16 +502,17 @@ void Trainer::ProcessChunk(int c, int n_rays, Worker* w) {
     CompositeRayBackward(&w->sigma[s0], &w->rgb[3 * size_t(s0)], &w->dts[s0], ns, cr, bg, d_color,
                          &w->d_sigma[s0], &w->d_rgb[3 * size_t(s0)]);
     if (dist_scale > 0.0f)
-      ch.loss += dist_scale * DistortionLoss(&w->sigma[s0], &w->ts[s0], &w->dts[s0], cr.used, dist_scale,
-                                             &w->d_sigma[s0]);
+      ch.loss += dist_scale * DistortionLoss(&w->sigma[s0], &w->ts[s0], &w->dts[s0], cr.used,
+                                             dist_scale, &w->d_sigma[s0]);
   }
   for (int i = 0; i < 3 * m; ++i) w->d_logits[i] = w->d_rgb[i] * w->rgb[i] * (1.0f - w->rgb[i]);
   lap(&tm.composite);
 
   // 6. Backward through the networks.
   float* d_color_params = ch.d_mlp.data() + model.color_params_offset();
-  model.color_mlp().Backward(model.color_params(), w->cin.data(), w->cact.data(), w->d_logits.data(), m,
-                             d_color_params, w->d_cin.data(), w->scratch.data());
+  model.color_mlp().Backward(model.color_params(), w->cin.data(), w->cact.data(),
+                             w->d_logits.data(), m, d_color_params, w->d_cin.data(),
+                             w->scratch.data());
   lap(&tm.color_bwd);
   for (int s = 0; s < m; ++s) {
     float* dd = &w->d_dens[size_t(D) * s];
@@ -498,8 +522,9 @@ void Trainer::ProcessChunk(int c, int n_rays, Worker* w) {
   }
   grow(ch.d_enc, size_t(E) * m);
   ch.pos.resize(3 * size_t(m));
-  model.density_mlp().Backward(model.density_params(), w->enc.data(), w->hidden.data(), w->d_dens.data(), m,
-                               ch.d_mlp.data(), ch.d_enc.data(), w->scratch.data());
+  model.density_mlp().Backward(model.density_params(), w->enc.data(), w->hidden.data(),
+                               w->d_dens.data(), m, ch.d_mlp.data(), ch.d_enc.data(),
+                               w->scratch.data());
   lap(&tm.density_bwd);
 }
 
@@ -516,7 +541,8 @@ Status Trainer::Step() {
   const int n_chunks = (n_rays + to.chunk_rays - 1) / to.chunk_rays;
   while (static_cast<int>(chunks_.size()) < n_chunks) chunks_.push_back(std::make_unique<Chunk>());
 
-  pool_->ParallelFor(n_chunks, [&](int c, int worker) { ProcessChunk(c, n_rays, workers_[worker].get()); });
+  pool_->ParallelFor(n_chunks,
+                     [&](int c, int worker) { ProcessChunk(c, n_rays, workers_[worker].get()); });
 
   double loss = 0, sq = 0;
   int64_t rays = 0, marched = 0, kept = 0;
@@ -535,7 +561,8 @@ Status Trainer::Step() {
     const double t0 = ThreadCpuMs();
     for (int c = 0; c < n_chunks; ++c) {
       const Chunk& ch = *chunks_[c];
-      if (ch.m > 0) grid.AccumulateGradientLevel(l, ch.pos.data(), ch.d_enc.data(), ch.m, E, &grid_grad_);
+      if (ch.m > 0)
+        grid.AccumulateGradientLevel(l, ch.pos.data(), ch.d_enc.data(), ch.m, E, &grid_grad_);
     }
     workers_[worker]->timing.grid_bwd += ThreadCpuMs() - t0;
   });
@@ -707,7 +734,8 @@ void Trainer::RefreshOccupancy() {
         p[2] = (z + u(rng)) / R;
       }
     }
-    EvalDensity(field_.model, xyz.data(), static_cast<int>(sigma.size()), sigma.data(), &workers_[worker]->eval);
+    EvalDensity(field_.model, xyz.data(), static_cast<int>(sigma.size()), sigma.data(),
+                &workers_[worker]->eval);
     for (size_t k = 0; k < cells.size(); ++k) {
       float mx = 0.0f;
       for (int s = 0; s < S; ++s) mx = std::max(mx, sigma[k * S + s]);
@@ -738,20 +766,23 @@ Status Trainer::Run(const ProgressFn& progress) {
     const double it_rate = iteration_ / std::max(elapsed, 1e-9);
     double remaining = (to.iterations - iteration_) / it_rate;
     if (to.max_seconds > 0) remaining = std::min(remaining, to.max_seconds - elapsed);
-    const double fraction = to.max_seconds > 0 ? std::max(double(iteration_) / to.iterations, elapsed / to.max_seconds)
-                                               : double(iteration_) / to.iterations;
-    const bool last = iteration_ >= to.iterations || (to.max_seconds > 0 && elapsed >= to.max_seconds);
+    const double fraction =
+        to.max_seconds > 0 ? std::max(double(iteration_) / to.iterations, elapsed / to.max_seconds)
+                           : double(iteration_) / to.iterations;
+    const bool last =
+        iteration_ >= to.iterations || (to.max_seconds > 0 && elapsed >= to.max_seconds);
     if (Seconds(last_print, now) >= (tty ? 0.5 : 30.0) || last || iteration_ == 1 ||
         (!tty && fraction - last_fraction_printed >= 0.1)) {
       last_print = now;
       last_fraction_printed = fraction;
       char msg[256];
       std::snprintf(msg, sizeof(msg),
-                    "iter %d/%d | loss %.5f | psnr %.2f dB | %.1f it/s | %d rays x %.1f (%.1f kept) samples | "
+                    "iter %d/%d | loss %.5f | psnr %.2f dB | %.1f it/s | %d rays x %.1f (%.1f "
+                    "kept) samples | "
                     "occ %.1f%% | step x%.2f | lr %.2g | ETA %s",
-                    iteration_, to.iterations, stats_.loss, stats_.psnr, it_rate, stats_.rays, stats_.samples_per_ray,
-                    stats_.kept_per_ray, 100.0 * stats_.occupied_fraction, stats_.step_factor, stats_.learning_rate,
-                    FormatDuration(remaining).c_str());
+                    iteration_, to.iterations, stats_.loss, stats_.psnr, it_rate, stats_.rays,
+                    stats_.samples_per_ray, stats_.kept_per_ray, 100.0 * stats_.occupied_fraction,
+                    stats_.step_factor, stats_.learning_rate, FormatDuration(remaining).c_str());
       if (to.progress) {
         const int bar = 24, filled = static_cast<int>(fraction * bar);
         std::string b(filled, '#');
@@ -760,7 +791,8 @@ Status Trainer::Run(const ProgressFn& progress) {
         std::fflush(stderr);
       }
       if (progress && !progress(0.95 * fraction, msg)) {
-        status = Status(StatusCode::kCancelled, "training cancelled at iteration " + std::to_string(iteration_));
+        status = Status(StatusCode::kCancelled,
+                        "training cancelled at iteration " + std::to_string(iteration_));
         break;
       }
     }

@@ -61,20 +61,21 @@ Result<SceneSpace> MakeSceneSpace(const SceneOptions& options, const KeyframeSet
 /// Held-out evaluation of a field on keyframes (rendered with `options`).
 struct EvalResult {
   int frames = 0;
-  double psnr = 0;           ///< mean over frames of the per-frame PSNR [dB]
-  double ssim = 0;           ///< mean over frames of the per-frame SSIM
+  double psnr = 0;  ///< mean over frames of the per-frame PSNR [dB]
+  double ssim = 0;  ///< mean over frames of the per-frame SSIM
   double mean_render_ms = 0;
 };
 Result<EvalResult> EvaluateField(const NerfField& field, const KeyframeSet& keyframes,
-                                 const std::vector<int>& frames, const RenderOptions& options, ThreadPool* pool,
-                                 const std::string& output_dir = "");
+                                 const std::vector<int>& frames, const RenderOptions& options,
+                                 ThreadPool* pool, const std::string& output_dir = "");
 
 /// CPU milliseconds per stage, summed over threads, accumulated since the start.
 struct TrainTiming {
-  double march = 0, encode = 0, density_fwd = 0, color_fwd = 0, composite = 0, color_bwd = 0, density_bwd = 0,
-         grid_bwd = 0, adam = 0, occupancy = 0;
+  double march = 0, encode = 0, density_fwd = 0, color_fwd = 0, composite = 0, color_bwd = 0,
+         density_bwd = 0, grid_bwd = 0, adam = 0, occupancy = 0;
   double Total() const {
-    return march + encode + density_fwd + color_fwd + composite + color_bwd + density_bwd + grid_bwd + adam + occupancy;
+    return march + encode + density_fwd + color_fwd + composite + color_bwd + density_bwd +
+           grid_bwd + adam + occupancy;
   }
   std::string ToString(int iterations) const;
 };
@@ -88,7 +89,7 @@ struct TrainStats {
   double kept_per_ray = 0;       ///< samples before termination per ray (EMA)
   double occupied_fraction = 1;  ///< of the occupancy grid
   double learning_rate = 0;
-  double step_factor = 1;        ///< coarse-to-fine step multiplier
+  double step_factor = 1;  ///< coarse-to-fine step multiplier
   TrainTiming timing;
 };
 
@@ -96,7 +97,8 @@ class Trainer {
  public:
   /// Splits the keyframes into training / held-out sets, sets up the scene
   /// space, the model (initialized from train.seed) and the occupancy grid.
-  static Result<std::unique_ptr<Trainer>> Create(const NerfOptions& options, const KeyframeSet* keyframes);
+  static Result<std::unique_ptr<Trainer>> Create(const NerfOptions& options,
+                                                 const KeyframeSet* keyframes);
   ~Trainer();
 
   /// Trains until train.iterations or train.max_seconds, then refreshes the
@@ -134,7 +136,7 @@ class Trainer {
   NerfOptions options_;
   const KeyframeSet* keyframes_ = nullptr;
   std::vector<int> train_frames_, heldout_frames_;
-  std::vector<int> frame_bearing_;          // bearing table of each keyframe
+  std::vector<int> frame_bearing_;  // bearing table of each keyframe
   std::vector<BearingTable> bearings_;
   NerfField field_;
   std::unique_ptr<ThreadPool> pool_;

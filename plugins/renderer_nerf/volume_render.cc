@@ -5,8 +5,8 @@
 
 namespace nerfvins::nerf {
 
-CompositeResult CompositeRay(const float* sigma, const float* rgb, const float* dt, const float* z, int n,
-                             const float background[3], float min_transmittance) {
+CompositeResult CompositeRay(const float* sigma, const float* rgb, const float* dt, const float* z,
+                             int n, const float background[3], float min_transmittance) {
   CompositeResult r;
   float T = 1.0f;
   bool median_set = false;
@@ -36,8 +36,8 @@ CompositeResult CompositeRay(const float* sigma, const float* rgb, const float* 
 }
 
 void CompositeRayBackward(const float* sigma, const float* rgb, const float* dt, int n,
-                          const CompositeResult& fwd, const float background[3], const float d_color[3],
-                          float* d_sigma, float* d_rgb) {
+                          const CompositeResult& fwd, const float background[3],
+                          const float d_color[3], float* d_sigma, float* d_rgb) {
   (void)background;  // enters through fwd.rgb (C includes T_end c_bg)
   float T = 1.0f;
   float prefix[3] = {0, 0, 0};  // sum_{j<=i} w_j c_j
@@ -62,7 +62,8 @@ void CompositeRayBackward(const float* sigma, const float* rgb, const float* dt,
   }
 }
 
-float DistortionLoss(const float* sigma, const float* t, const float* dt, int n, float scale, float* d_sigma) {
+float DistortionLoss(const float* sigma, const float* t, const float* dt, int n, float scale,
+                     float* d_sigma) {
   if (n <= 0) return 0.0f;
   thread_local std::vector<double> w, T_next, m, g;
   w.resize(n);

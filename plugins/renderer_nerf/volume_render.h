@@ -25,15 +25,15 @@ struct CompositeResult {
 };
 
 /// sigma[n], rgb[3n] (interleaved), dt[n], z[n] (may be null: depth 0).
-CompositeResult CompositeRay(const float* sigma, const float* rgb, const float* dt, const float* z, int n,
-                             const float background[3], float min_transmittance);
+CompositeResult CompositeRay(const float* sigma, const float* rgb, const float* dt, const float* z,
+                             int n, const float background[3], float min_transmittance);
 
 /// Backward of CompositeRay for d loss / d C = d_color[3]: writes d loss /
 /// d sigma_i (d_sigma[n]) and d loss / d c_i (d_rgb[3n]); entries past
 /// `forward.used` are zero.
 void CompositeRayBackward(const float* sigma, const float* rgb, const float* dt, int n,
-                          const CompositeResult& forward, const float background[3], const float d_color[3],
-                          float* d_sigma, float* d_rgb);
+                          const CompositeResult& forward, const float background[3],
+                          const float d_color[3], float* d_sigma, float* d_rgb);
 
 /// Distortion loss of Mip-NeRF 360 (Barron et al. 2022, eq. 15) of one ray's
 /// weights, with intervals [t_i, t_i + dt_i] along the ray (model units):
@@ -46,6 +46,7 @@ void CompositeRayBackward(const float* sigma, const float* rgb, const float* dt,
 /// CompositeRay). Returns L and adds scale * dL/dsigma_i to d_sigma[i]:
 ///   dL/dw_i = 2 sum_j w_j |m_i - m_j| + 2/3 w_i dt_i
 ///   dL/dsigma_k = dt_k (T_{k+1} dL/dw_k - sum_{i>k} w_i dL/dw_i)
-float DistortionLoss(const float* sigma, const float* t, const float* dt, int used, float scale, float* d_sigma);
+float DistortionLoss(const float* sigma, const float* t, const float* dt, int used, float scale,
+                     float* d_sigma);
 
 }  // namespace nerfvins::nerf

@@ -32,7 +32,8 @@ RaySamples MakeRay(int n, uint32_t seed) {
 TEST(VolumeRender, WeightsMatchClosedForm) {
   const RaySamples r = MakeRay(12, 1);
   const float bg[3] = {0.2f, 0.5f, 0.9f};
-  const CompositeResult c = CompositeRay(r.sigma.data(), r.rgb.data(), r.dt.data(), r.z.data(), 12, bg, 0.0f);
+  const CompositeResult c =
+      CompositeRay(r.sigma.data(), r.rgb.data(), r.dt.data(), r.z.data(), 12, bg, 0.0f);
   // Direct evaluation of C = sum T_i alpha_i c_i + T_end bg in double.
   double T = 1.0, C[3] = {0, 0, 0}, depth = 0;
   for (int i = 0; i < 12; ++i) {
@@ -48,9 +49,11 @@ TEST(VolumeRender, WeightsMatchClosedForm) {
 }
 
 TEST(VolumeRender, EarlyTerminationStopsAfterThreshold) {
-  std::vector<float> sigma = {1000.f, 1000.f, 1000.f}, rgb = {1, 0, 0, 0, 1, 0, 0, 0, 1}, dt = {0.01f, 0.01f, 0.01f};
+  std::vector<float> sigma = {1000.f, 1000.f, 1000.f}, rgb = {1, 0, 0, 0, 1, 0, 0, 0, 1},
+                     dt = {0.01f, 0.01f, 0.01f};
   const float bg[3] = {0, 0, 0};
-  const CompositeResult c = CompositeRay(sigma.data(), rgb.data(), dt.data(), nullptr, 3, bg, 1e-2f);
+  const CompositeResult c =
+      CompositeRay(sigma.data(), rgb.data(), dt.data(), nullptr, 3, bg, 1e-2f);
   // alpha = 1 - e^-10: T < 1e-2 after the first sample.
   EXPECT_EQ(c.used, 1);
   EXPECT_NEAR(c.rgb[0], 1.0 - std::exp(-10.0), 1e-6);
@@ -62,9 +65,11 @@ void CheckGradient(float min_T, int n, uint32_t seed) {
   RaySamples r = MakeRay(n, seed);
   const float bg[3] = {0.3f, 0.1f, 0.7f};
   const float d_color[3] = {0.7f, -1.3f, 0.4f};  // d loss / d C
-  const CompositeResult fwd = CompositeRay(r.sigma.data(), r.rgb.data(), r.dt.data(), nullptr, n, bg, min_T);
+  const CompositeResult fwd =
+      CompositeRay(r.sigma.data(), r.rgb.data(), r.dt.data(), nullptr, n, bg, min_T);
   std::vector<float> d_sigma(n), d_rgb(3 * n);
-  CompositeRayBackward(r.sigma.data(), r.rgb.data(), r.dt.data(), n, fwd, bg, d_color, d_sigma.data(), d_rgb.data());
+  CompositeRayBackward(r.sigma.data(), r.rgb.data(), r.dt.data(), n, fwd, bg, d_color,
+                       d_sigma.data(), d_rgb.data());
 
   // Parameters x = [sigma; rgb], f(x) = d_color . C(x). The termination index
   // is held fixed (as in training) so the function is smooth.
@@ -73,7 +78,8 @@ void CheckGradient(float min_T, int n, uint32_t seed) {
     std::vector<float> s(n), c(3 * n);
     for (int i = 0; i < n; ++i) s[i] = float(x[i]);
     for (int i = 0; i < 3 * n; ++i) c[i] = float(x[n + i]);
-    const CompositeResult o = CompositeRay(s.data(), c.data(), r.dt.data(), nullptr, used, bg, 0.0f);
+    const CompositeResult o =
+        CompositeRay(s.data(), c.data(), r.dt.data(), nullptr, used, bg, 0.0f);
     Eigen::VectorXd v(1);
     v[0] = d_color[0] * o.rgb[0] + d_color[1] * o.rgb[1] + d_color[2] * o.rgb[2];
     return v;
@@ -93,7 +99,8 @@ TEST(VolumeRender, GradientMatchesNumerical) { CheckGradient(0.0f, 10, 2); }
 TEST(VolumeRender, GradientWithEarlyTermination) {
   RaySamples r = MakeRay(20, 3);
   const float bg[3] = {0, 0, 0};
-  const CompositeResult c = CompositeRay(r.sigma.data(), r.rgb.data(), r.dt.data(), nullptr, 20, bg, 0.05f);
+  const CompositeResult c =
+      CompositeRay(r.sigma.data(), r.rgb.data(), r.dt.data(), nullptr, 20, bg, 0.05f);
   ASSERT_LT(c.used, 20) << "the test ray must terminate early";
   CheckGradient(0.05f, 20, 3);
 }

@@ -47,18 +47,22 @@ struct Thing : InstanceBase {
 TEST(PluginHelpers, CreateCallDestroyLastError) {
   EXPECT_NE(LastError(nullptr), nullptr);
   void* h = reinterpret_cast<void*>(0x1);
-  EXPECT_EQ(Create<Thing>(&h, []() -> std::unique_ptr<Thing> { Fail(NV_ERR_INVALID_ARGUMENT, "bad config"); }),
-            NV_ERR_INVALID_ARGUMENT);
+  EXPECT_EQ(
+      Create<Thing>(
+          &h, []() -> std::unique_ptr<Thing> { Fail(NV_ERR_INVALID_ARGUMENT, "bad config"); }),
+      NV_ERR_INVALID_ARGUMENT);
   EXPECT_EQ(h, nullptr);
   EXPECT_STREQ(LastError(nullptr), "bad config");
-  EXPECT_EQ(Create<Thing>(nullptr, [] { return std::make_unique<Thing>(); }), NV_ERR_INVALID_ARGUMENT);
+  EXPECT_EQ(Create<Thing>(nullptr, [] { return std::make_unique<Thing>(); }),
+            NV_ERR_INVALID_ARGUMENT);
   EXPECT_STREQ(LastError(nullptr), "out_handle is NULL");
 
-  ASSERT_EQ(Create<Thing>(&h, [] {
-              auto t = std::make_unique<Thing>();
-              t->value = 5;
-              return t;
-            }),
+  ASSERT_EQ(Create<Thing>(&h,
+                          [] {
+                            auto t = std::make_unique<Thing>();
+                            t->value = 5;
+                            return t;
+                          }),
             NV_OK);
   ASSERT_NE(h, nullptr);
   EXPECT_STREQ(LastError(h), "");

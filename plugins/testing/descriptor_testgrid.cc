@@ -68,7 +68,8 @@ void ApplyYaml(const char* yaml, Options* o) {
     if (!kv.second.IsScalar() || !YAML::convert<int>::decode(kv.second, v))
       sdk::Fail(NV_ERR_INVALID_ARGUMENT, "testgrid config: " + key + " must be an integer");
     if (key == "step") {
-      if (v < 1 || v > 1024) sdk::Fail(NV_ERR_INVALID_ARGUMENT, "testgrid config: step must be in [1, 1024]");
+      if (v < 1 || v > 1024)
+        sdk::Fail(NV_ERR_INVALID_ARGUMENT, "testgrid config: step must be in [1, 1024]");
       r.step = v;
     } else {
       if (v < 1) sdk::Fail(NV_ERR_INVALID_ARGUMENT, "testgrid config: max_features must be >= 1");
@@ -112,10 +113,11 @@ nv_status Detect(void* h, const nv_image* image, const nv_image* mask, int32_t m
     for (int y = 0; y < hgt; ++y) {
       const uint8_t* row = img.data + static_cast<size_t>(y) * img.stride;
       for (int x = 0; x < w; ++x)
-        self.gray[y * w + x] = img.format == NV_PIXEL_GRAY8
-                                   ? row[x]
-                                   : static_cast<uint8_t>((row[3 * x] * 77 + row[3 * x + 1] * 150 +
-                                                           row[3 * x + 2] * 29) >> 8);
+        self.gray[y * w + x] =
+            img.format == NV_PIXEL_GRAY8
+                ? row[x]
+                : static_cast<uint8_t>(
+                      (row[3 * x] * 77 + row[3 * x + 1] * 150 + row[3 * x + 2] * 29) >> 8);
     }
     struct Cand {
       float response;

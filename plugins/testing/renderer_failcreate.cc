@@ -4,7 +4,8 @@
 
 namespace {
 
-constexpr const char* kMessage = "failcreate: simulated failure: cannot reserve 12 GiB of GPU memory";
+constexpr const char* kMessage =
+    "failcreate: simulated failure: cannot reserve 12 GiB of GPU memory";
 
 nv_status FailCreate(const char* config_yaml, void** out) {
   return nerfvins::sdk::Create<nerfvins::testing_plugins::StubRenderer>(
@@ -23,5 +24,6 @@ const nv_renderer_vtable_v1 kVtable = [] {
 }  // namespace
 
 extern "C" NV_PLUGIN_EXPORT int nerfvins_plugin_v1(nv_plugin_v1* out) {
-  return nerfvins::sdk::FillPluginInfo(out, nerfvins::testing_plugins::StubInfo("failcreate", &kVtable));
+  return nerfvins::sdk::FillPluginInfo(out,
+                                       nerfvins::testing_plugins::StubInfo("failcreate", &kVtable));
 }

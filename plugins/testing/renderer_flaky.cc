@@ -43,7 +43,8 @@ void Parse(const char* yaml, Flaky* f) {
       if (v < 0) Fail(NV_ERR_INVALID_ARGUMENT, "flaky: fail_every must be >= 0");
       f->fail_every = v;
     } else if (k == "delay_ms") {
-      if (v < 0 || v > 60000) Fail(NV_ERR_INVALID_ARGUMENT, "flaky: delay_ms must be in [0, 60000]");
+      if (v < 0 || v > 60000)
+        Fail(NV_ERR_INVALID_ARGUMENT, "flaky: delay_ms must be in [0, 60000]");
       f->delay_ms = v;
     } else {
       Fail(NV_ERR_INVALID_ARGUMENT, "flaky: unknown key '" + k + "' (fail_every, delay_ms)");

@@ -11,5 +11,6 @@ const nv_renderer_vtable_v1 kVtable = [] {
 }  // namespace
 
 extern "C" NV_PLUGIN_EXPORT int nerfvins_plugin_v1(nv_plugin_v1* out) {
-  return nerfvins::sdk::FillPluginInfo(out, nerfvins::testing_plugins::StubInfo("missingfn", &kVtable));
+  return nerfvins::sdk::FillPluginInfo(out,
+                                       nerfvins::testing_plugins::StubInfo("missingfn", &kVtable));
 }

@@ -15,9 +15,8 @@ nv_status Configure(void* h, const char*) {
   return nerfvins::sdk::Call<Dummy>(h, [](Dummy&) {});
 }
 nv_status Detect(void* h, const nv_image*, const nv_image*, int32_t, nv_features*) {
-  return nerfvins::sdk::Call<Dummy>(h, [](Dummy&) {
-    nerfvins::sdk::Fail(NV_ERR_UNIMPLEMENTED, "wrongkind: not implemented");
-  });
+  return nerfvins::sdk::Call<Dummy>(
+      h, [](Dummy&) { nerfvins::sdk::Fail(NV_ERR_UNIMPLEMENTED, "wrongkind: not implemented"); });
 }
 const char* LastError(void* h) { return nerfvins::sdk::LastError(h); }
 

@@ -26,7 +26,8 @@ inline nv_status StubCreate(const char* config_yaml, void** out) {
 }
 inline void StubDestroy(void* h) { sdk::Destroy(h); }
 inline nv_status StubConfigure(void* h, const char* config_yaml) {
-  return sdk::Call<StubRenderer>(h, [&](StubRenderer&) { sdk::CheckNotNull(config_yaml, "config_yaml"); });
+  return sdk::Call<StubRenderer>(
+      h, [&](StubRenderer&) { sdk::CheckNotNull(config_yaml, "config_yaml"); });
 }
 inline nv_status StubLoadMap(void* h, const char* map_dir) {
   return sdk::Call<StubRenderer>(h, [&](StubRenderer&) { sdk::CheckNotNull(map_dir, "map_dir"); });
@@ -49,9 +50,8 @@ inline nv_status StubRender(void* h, const nv_pose* pose, const nv_camera* camer
 }
 inline const char* StubLastError(void* h) { return sdk::LastError(h); }
 
-inline const nv_renderer_vtable_v1 kStubVtable = {StubCreate, StubDestroy,  StubConfigure,
-                                                  StubLoadMap, StubRender,  nullptr,
-                                                  StubLastError};
+inline const nv_renderer_vtable_v1 kStubVtable = {
+    StubCreate, StubDestroy, StubConfigure, StubLoadMap, StubRender, nullptr, StubLastError};
 
 /// The info struct of a stub renderer with the given name.
 inline nv_plugin_v1 StubInfo(const char* name, const nv_renderer_vtable_v1* vtable = &kStubVtable) {

@@ -52,15 +52,18 @@ NeesSummary RunSeeds(int seeds, double duration_s, const EstimatorOptions& optio
 
 void ExpectConsistent(const EstimatorOptions& options, const char* what) {
   const NeesSummary s = RunSeeds(20, NV_CONSISTENCY_SECONDS, options);
-  std::printf("%s, %.0f s x 20 seeds: average NEES position %.2f, orientation %.2f, max error %.3f m\n",
-              what, NV_CONSISTENCY_SECONDS, s.pos, s.ori, s.max_err_m);
+  std::printf(
+      "%s, %.0f s x 20 seeds: average NEES position %.2f, orientation %.2f, max error %.3f m\n",
+      what, NV_CONSISTENCY_SECONDS, s.pos, s.ori, s.max_err_m);
   EXPECT_GE(s.pos, 1.5);
   EXPECT_LE(s.pos, 6.0);
   EXPECT_GE(s.ori, 1.5);
   EXPECT_LE(s.ori, 6.0);
 }
 
-TEST(ConsistencyTest, MsckfWithSlamFeatures) { ExpectConsistent(EstimatorOptions(), "MSCKF + SLAM"); }
+TEST(ConsistencyTest, MsckfWithSlamFeatures) {
+  ExpectConsistent(EstimatorOptions(), "MSCKF + SLAM");
+}
 
 TEST(ConsistencyTest, MsckfOnly) {
   EstimatorOptions o;

@@ -3,9 +3,9 @@
 #include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
+#include <ctime>
 #include <map>
 #include <sstream>
-#include <ctime>
 
 #include "server/estimator/frontend/klt_tracker.h"
 #include "server/estimator/measurement.h"
@@ -154,8 +154,9 @@ void Estimator::Reset() {
 
 Status Estimator::AddImu(const ImuSample& s) {
   if (!s.gyro.allFinite() || !s.accel.allFinite()) {
-    return InvalidArgumentError("imu sample at " + std::to_string(s.t_ns) + " ns is not finite: gyro " +
-                                VecText(s.gyro) + ", accel " + VecText(s.accel));
+    return InvalidArgumentError("imu sample at " + std::to_string(s.t_ns) +
+                                " ns is not finite: gyro " + VecText(s.gyro) + ", accel " +
+                                VecText(s.accel));
   }
   if (!imu_.empty()) {
     const int64_t prev = imu_.back().t_ns;
@@ -195,10 +196,12 @@ void Estimator::PruneImu() {
   int64_t keep_from;
   if (initialized_) {
     // One sample at or before the state time is needed for interpolation.
-    const int64_t t_state = state_.epoch_ns + static_cast<int64_t>(std::llround(state_.t_imu_s * 1e9));
+    const int64_t t_state =
+        state_.epoch_ns + static_cast<int64_t>(std::llround(state_.t_imu_s * 1e9));
     keep_from = t_state - 200'000'000;
   } else {
-    const double w = options_.initializer.window_s * (options_.initializer.require_jerk ? 2.0 : 1.0);
+    const double w =
+        options_.initializer.window_s * (options_.initializer.require_jerk ? 2.0 : 1.0);
     keep_from = imu_.back().t_ns - static_cast<int64_t>((w + 0.5) * 1e9);
   }
   while (imu_.size() > 2 && imu_[1].t_ns <= keep_from) imu_.pop_front();
@@ -217,7 +220,8 @@ Status Estimator::CheckImageStamp(int64_t t_ns) const {
 Result<EstimatorOutput> Estimator::AddImage(int64_t t_ns, const cv::Mat& image) {
   const Stopwatch t0;
   NV_RETURN_IF_ERROR(CheckImageStamp(t_ns));
-  if (image.empty()) return InvalidArgumentError("image at " + std::to_string(t_ns) + " ns is empty");
+  if (image.empty())
+    return InvalidArgumentError("image at " + std::to_string(t_ns) + " ns is empty");
   const Camera& cam = calib_.camera;
   if (image.cols != cam.width() || image.rows != cam.height()) {
     return InvalidArgumentError("image at " + std::to_string(t_ns) + " ns is " +
@@ -240,8 +244,8 @@ Result<EstimatorOutput> Estimator::AddImage(int64_t t_ns, const cv::Mat& image) 
     const double td = initialized_ ? state_.time_offset_s : calib_.time_offset_s;
     const double t0 = state_.ToSec(*last_image_t_ns_) + td;
     const double t1 = state_.ToSec(t_ns) + td;
-    auto knots = SelectImuKnots(imu_, state_.epoch_ns, t0, t1,
-                                options_.propagator.max_imu_extrapolation_s);
+    auto knots =
+        SelectImuKnots(imu_, state_.epoch_ns, t0, t1, options_.propagator.max_imu_extrapolation_s);
     if (knots.ok()) {
       ImuState x;
       if (initialized_) x.bias_gyro = state_.imu.bias_gyro;
@@ -303,10 +307,9 @@ Status Estimator::StartFromInitialState(const InitialState& init) {
       std::pow(options_.state.sigma_extrinsic_rotation_rad, 2));
   P_ext.bottomRightCorner<3, 3>().diagonal().setConstant(
       std::pow(options_.state.sigma_extrinsic_translation_m, 2));
-  NV_RETURN_IF_ERROR(state_.Reset(init.x, state_.ToSec(init.t_ns), init.P,
-                                  options_.state.calibrate_extrinsics, P_ext,
-                                  options_.state.calibrate_time_offset,
-                                  std::pow(options_.state.sigma_time_offset_s, 2)));
+  NV_RETURN_IF_ERROR(state_.Reset(
+      init.x, state_.ToSec(init.t_ns), init.P, options_.state.calibrate_extrinsics, P_ext,
+      options_.state.calibrate_time_offset, std::pow(options_.state.sigma_time_offset_s, 2)));
   initialized_ = true;
   tracking_ = TrackingState::kTracking;
   moved_ = false;
@@ -418,8 +421,7 @@ Result<EstimatorOutput> Estimator::ProcessFrame(int64_t t_cam, const StageTiming
 
   // ---- initialization -------------------------------------------------------
   if (!initialized_) {
-    const int64_t t_imu_ns =
-        t_cam + static_cast<int64_t>(std::llround(calib_.time_offset_s * 1e9));
+    const int64_t t_imu_ns = t_cam + static_cast<int64_t>(std::llround(calib_.time_offset_s * 1e9));
     std::deque<ImuSample> upto;
     for (const ImuSample& s : imu_)
       if (s.t_ns <= t_imu_ns) upto.push_back(s);
@@ -451,13 +453,12 @@ Result<EstimatorOutput> Estimator::ProcessFrame(int64_t t_cam, const StageTiming
     }
     t_target = state_.t_imu_s;
   }
-  NV_ASSIGN_OR_RETURN(
-      std::vector<ImuKnot> knots,
-      SelectImuKnots(imu_, state_.epoch_ns, state_.t_imu_s, t_target,
-                     options_.propagator.max_imu_extrapolation_s));
-  const Propagation prop = PropagateWithCovariance(
-      state_.imu, options_.state.fej ? &state_.imu_fej : nullptr, knots, noise_,
-      options_.propagator.gravity);
+  NV_ASSIGN_OR_RETURN(std::vector<ImuKnot> knots,
+                      SelectImuKnots(imu_, state_.epoch_ns, state_.t_imu_s, t_target,
+                                     options_.propagator.max_imu_extrapolation_s));
+  const Propagation prop =
+      PropagateWithCovariance(state_.imu, options_.state.fej ? &state_.imu_fej : nullptr, knots,
+                              noise_, options_.propagator.gravity);
   state_.imu = prop.x;
   state_.imu_fej = prop.x;
   state_.t_imu_s = t_target;
@@ -479,7 +480,7 @@ Result<EstimatorOutput> Estimator::ProcessFrame(int64_t t_cam, const StageTiming
       out.zupt = true;
       tp.Record(&StageTimes::propagation, &out.timings);
       tracking_ = num_tracked < options_.state.min_tracked_features ? TrackingState::kLost
-                                                                      : TrackingState::kTracking;
+                                                                    : TrackingState::kTracking;
       FillOutput(t_cam, &out);
       t_start.Record(&StageTimes::total, &out.timings);
       return out;
@@ -580,7 +581,7 @@ Result<EstimatorOutput> Estimator::ProcessFrame(int64_t t_cam, const StageTiming
 
   if (!state_.IsFinite()) return fail(InternalError("state is not finite"));
   tracking_ = num_tracked < options_.state.min_tracked_features ? TrackingState::kLost
-                                                                  : TrackingState::kTracking;
+                                                                : TrackingState::kTracking;
   out.features.msckf_candidates = mstats.candidates;
   out.features.msckf_used = mstats.used;
   out.features.msckf_rows = mstats.rows;
@@ -637,8 +638,9 @@ Result<MapUpdateReport> Estimator::ApplyMapObservations(int64_t clone_t_ns,
     Mat2 W;
     if (!o.view.z.allFinite() || !o.view.T_world_cam.matrix().allFinite() ||
         !WhiteningOf(o.view.cov, &W) || (o.has_live_xy && !o.live_xy.allFinite())) {
-      return InvalidArgumentError("map observation " + std::to_string(i) +
-                                  ": non-finite values or a covariance that is not positive definite");
+      return InvalidArgumentError(
+          "map observation " + std::to_string(i) +
+          ": non-finite values or a covariance that is not positive definite");
     }
   }
   std::vector<std::pair<FeatureId, FixedPoseObservation>> slam_obs;

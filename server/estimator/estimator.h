@@ -141,8 +141,8 @@ struct MapObservation {
 struct MapPointObservation {
   Vec3 p_world = Vec3::Zero();
   Mat3 cov_p_world = Mat3::Identity() * 1e-4;  ///< m^2
-  Vec2 live_xy = Vec2::Zero();                  ///< normalized coordinate
-  Mat2 cov_xy = Mat2::Identity() * 1e-6;        ///< normalized units^2
+  Vec2 live_xy = Vec2::Zero();                 ///< normalized coordinate
+  Mat2 cov_xy = Mat2::Identity() * 1e-6;       ///< normalized units^2
 };
 
 /// What a map update did.
@@ -263,7 +263,7 @@ class Estimator {
 
   EstimatorOptions options_;
   CameraCalibration calib_;
-  ImuNoise noise_;          ///< with the propagator multipliers applied
+  ImuNoise noise_;  ///< with the propagator multipliers applied
   std::unique_ptr<Tracker> tracker_;
   std::shared_ptr<FeatureDatabase> database_;
 

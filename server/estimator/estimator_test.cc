@@ -242,10 +242,11 @@ TEST(MapUpdateTest, FixedPoseObservationsBoundTheDrift) {
     ASSERT_TRUE(vio.ok() && map.ok());
     const double vio_err = MaxOverSecondHalf(vio->error_position_m);
     const double map_err = MaxOverSecondHalf(map->error_position_m);
-    std::printf("seed %d: max position error over the second half: VIO %.3f m, with map %.3f m "
-                "(attached %d, slam %d, rejected %d), NEES with map %.2f / %.2f\n",
-                static_cast<int>(seed), vio_err, map_err, total.attached, total.slam_applied,
-                total.rejected, map->mean_nees_position, map->mean_nees_orientation);
+    std::printf(
+        "seed %d: max position error over the second half: VIO %.3f m, with map %.3f m "
+        "(attached %d, slam %d, rejected %d), NEES with map %.2f / %.2f\n",
+        static_cast<int>(seed), vio_err, map_err, total.attached, total.slam_applied,
+        total.rejected, map->mean_nees_position, map->mean_nees_orientation);
     EXPECT_GT(total.attached + total.slam_applied, 1000);
     EXPECT_LT(map_err, 0.03);
     EXPECT_LT(map_err, 0.5 * vio_err);
@@ -325,7 +326,8 @@ TEST(MapUpdateTest, ErrorsForUnknownClonesAndBadInput) {
   ASSERT_TRUE(est->InitializeFromState(d.imu[0].t_ns, x).ok());
   for (size_t i = 0; i < 5; ++i) ASSERT_TRUE(est->AddImu(d.imu[i]).ok());
   ASSERT_TRUE(est->AddFeatureObservations(d.frames[0].t_ns, d.frames[0].features).ok());
-  EXPECT_EQ(est->ApplyMapObservations(d.frames[0].t_ns + 1, {}).status().code(), StatusCode::kNotFound);
+  EXPECT_EQ(est->ApplyMapObservations(d.frames[0].t_ns + 1, {}).status().code(),
+            StatusCode::kNotFound);
   MapObservation bad;
   bad.view.cov = -Mat2::Identity();
   EXPECT_EQ(est->ApplyMapObservations(d.frames[0].t_ns, {bad}).status().code(),
@@ -364,8 +366,10 @@ TEST(CalibrationTest, OnlineExtrinsicsAndTimeOffsetConverge) {
   };
   auto run = RunOnSynthetic(d, o, InitialCovariance(), 11, hook);
   ASSERT_TRUE(run.ok()) << run.status().ToString();
-  std::printf("extrinsic rotation error %.4f rad (from 0.0143), translation %.4f m (from 0.0212), "
-              "time offset %.5f s (from 0.004)\n", rot_err, trans_err, td);
+  std::printf(
+      "extrinsic rotation error %.4f rad (from 0.0143), translation %.4f m (from 0.0212), "
+      "time offset %.5f s (from 0.004)\n",
+      rot_err, trans_err, td);
   EXPECT_LT(rot_err, 0.005);
   EXPECT_LT(trans_err, 0.01);
   EXPECT_LT(std::fabs(td), 0.001);

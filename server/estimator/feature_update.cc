@@ -35,7 +35,8 @@ void EnforceGaugeNullspace(const State& state, const std::vector<const StateVari
                            const LinearizationOptions& options, MatrixXd* H) {
   if (options.mode != JacobianMode::kObservabilityConstrained) return;
   const int cols = static_cast<int>(H->cols());
-  Eigen::Matrix<double, Eigen::Dynamic, 4> N = Eigen::Matrix<double, Eigen::Dynamic, 4>::Zero(cols, 4);
+  Eigen::Matrix<double, Eigen::Dynamic, 4> N =
+      Eigen::Matrix<double, Eigen::Dynamic, 4>::Zero(cols, 4);
   const Vec3 ez(0, 0, 1);
   int c = 0;
   bool any = false;
@@ -208,8 +209,8 @@ Status BuildPointSystem(const State& state, const std::vector<FeatureObservation
   for (int k = 0; k < nc; ++k) {
     const Clone& c = *clones[k];
     // Residual at the current estimate.
-    const Vec3 p_cam = PointInCamera(c.R_world_imu, c.p_world_imu, state.R_imu_cam,
-                                     state.p_imu_cam, p_world);
+    const Vec3 p_cam =
+        PointInCamera(c.R_world_imu, c.p_world_imu, state.R_imu_cam, state.p_imu_cam, p_world);
     Vec2 h;
     if (!ProjectNormalized(p_cam, &h)) {
       return FailedPreconditionError("point behind clone " + std::to_string(c.t_cam_ns));
@@ -249,7 +250,8 @@ Status BuildPointSystem(const State& state, const std::vector<FeatureObservation
       for (int i = 0; i < nc; ++i)
         for (int j = 0; j < nc; ++j) C(i, j) = (i == j ? s2 : 0.0) + q * std::min(i, j);
       Eigen::LLT<MatrixXd> llt(C);
-      if (llt.info() != Eigen::Success) return InternalError("track noise covariance not positive definite");
+      if (llt.info() != Eigen::Success)
+        return InternalError("track noise covariance not positive definite");
       MatrixXd block(nc, cols_x + 4);
       for (int k = 0; k < nc; ++k) {
         block.row(k).head(cols_x) = out->H_x.row(2 * k + a);

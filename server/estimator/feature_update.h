@@ -38,9 +38,9 @@ namespace nerfvins::estimator {
 /// A bearing of a feature from a known camera pose that is not in the state
 /// (e.g. a view rendered from the prior map).
 struct FixedPoseObservation {
-  SE3d T_world_cam;                      ///< pose of that camera (OpenCV axes) in world
-  Vec2 z = Vec2::Zero();                 ///< undistorted normalized coordinate in it
-  Mat2 cov = Mat2::Identity() * 1e-6;    ///< covariance of z (normalized units^2)
+  SE3d T_world_cam;                    ///< pose of that camera (OpenCV axes) in world
+  Vec2 z = Vec2::Zero();               ///< undistorted normalized coordinate in it
+  Mat2 cov = Mat2::Identity() * 1e-6;  ///< covariance of z (normalized units^2)
 };
 
 /// Whitened linear system of one feature. H_x's columns are `vars` in order.
@@ -94,7 +94,7 @@ Result<JacobianMode> ParseJacobianMode(const std::string& name);
 struct LinearizationOptions {
   JacobianMode mode = JacobianMode::kObservabilityConstrained;
   Vec2 sigma = Vec2(1.0 / 400.0, 1.0 / 400.0);  ///< white noise, normalized units
-  Vec2 drift_sigma = Vec2::Zero();  ///< random walk per image, normalized units
+  Vec2 drift_sigma = Vec2::Zero();              ///< random walk per image, normalized units
   bool fej() const { return mode == JacobianMode::kFirstEstimates; }
 };
 

@@ -43,8 +43,10 @@ TEST(NullspaceTest, ProjectedSystemIsOrthogonalToFeatureAndKeepsInformation) {
   //   I = Hx^T Hx - Hx^T Hf (Hf^T Hf)^-1 Hf^T Hx
   // equals that of the projected rows; likewise the information vector.
   const MatrixXd HtH = Hf0.transpose() * Hf0;
-  const MatrixXd I_full = Hx0.transpose() * Hx0 - Hx0.transpose() * Hf0 * HtH.ldlt().solve(Hf0.transpose() * Hx0);
-  const VectorXd b_full = Hx0.transpose() * r0 - Hx0.transpose() * Hf0 * HtH.ldlt().solve(Hf0.transpose() * r0);
+  const MatrixXd I_full =
+      Hx0.transpose() * Hx0 - Hx0.transpose() * Hf0 * HtH.ldlt().solve(Hf0.transpose() * Hx0);
+  const VectorXd b_full =
+      Hx0.transpose() * r0 - Hx0.transpose() * Hf0 * HtH.ldlt().solve(Hf0.transpose() * r0);
   EXPECT_MATRIX_NEAR(Hx.transpose() * Hx, I_full, 1e-10);
   EXPECT_MATRIX_NEAR(Hx.transpose() * r, b_full, 1e-10);
 }
@@ -102,8 +104,16 @@ TEST(StackTest, StackedSystemPlacesBlocksByVariable) {
   const StackedSystem st = StackSystems({f1, f2});
   ASSERT_EQ(st.vars.size(), 2u);
   EXPECT_EQ(st.vars[0]->id, 10);  // ordered by state offset
-  EXPECT_MATRIX_NEAR(st.H.row(0), (Eigen::RowVectorXd(12) << Eigen::RowVectorXd::Zero(6), Eigen::RowVectorXd::Constant(6, 2.0)).finished(), 0.0);
-  EXPECT_MATRIX_NEAR(st.H.row(1), (Eigen::RowVectorXd(12) << Eigen::RowVectorXd::Constant(6, 5.0), Eigen::RowVectorXd::Constant(6, 3.0)).finished(), 0.0);
+  EXPECT_MATRIX_NEAR(
+      st.H.row(0),
+      (Eigen::RowVectorXd(12) << Eigen::RowVectorXd::Zero(6), Eigen::RowVectorXd::Constant(6, 2.0))
+          .finished(),
+      0.0);
+  EXPECT_MATRIX_NEAR(st.H.row(1),
+                     (Eigen::RowVectorXd(12) << Eigen::RowVectorXd::Constant(6, 5.0),
+                      Eigen::RowVectorXd::Constant(6, 3.0))
+                         .finished(),
+                     0.0);
 }
 
 }  // namespace
@@ -118,8 +128,10 @@ TEST(SparseUpdateTest, EqualsTheStackedDenseUpdate) {
   Mat15 P = A * A.transpose() / 15 + Mat15::Identity() * 0.1;
   ASSERT_TRUE(a.Reset(ImuState{}, 0, P, false, Mat6::Identity(), false, 0).ok());
   for (int64_t t : {1, 2, 3}) {
-    ASSERT_TRUE(a.AddVariable(VarType::kClone, t, 6, {{VarType::kImu, 0, Random(6, 15, 30 + t) * 0.3}},
-                              MatrixXd::Identity(6, 6) * 0.2).ok());
+    ASSERT_TRUE(a.AddVariable(VarType::kClone, t, 6,
+                              {{VarType::kImu, 0, Random(6, 15, 30 + t) * 0.3}},
+                              MatrixXd::Identity(6, 6) * 0.2)
+                    .ok());
   }
   State b = a;
   std::vector<FeatureSystem> sa, sb;

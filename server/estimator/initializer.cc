@@ -93,9 +93,9 @@ std::optional<InitialState> StaticInitializer::FromStillWindow(const std::deque<
                               noise_.gyro_noise_density / std::sqrt(std::max(window, 1e-3)));
   Mat15 P = Mat15::Zero();
   const Mat3 uuT = u * u.transpose();
-  P.block<3, 3>(0, 0) = sba2 * A * A.transpose() +
-                        options_.sigma_yaw_rad * options_.sigma_yaw_rad * uuT +
-                        options_.sigma_tilt_rad * options_.sigma_tilt_rad * (Mat3::Identity() - uuT);
+  P.block<3, 3>(0, 0) =
+      sba2 * A * A.transpose() + options_.sigma_yaw_rad * options_.sigma_yaw_rad * uuT +
+      options_.sigma_tilt_rad * options_.sigma_tilt_rad * (Mat3::Identity() - uuT);
   P.block<3, 3>(0, 12) = sba2 * A;
   P.block<3, 3>(12, 0) = sba2 * A.transpose();
   P.block<3, 3>(12, 12) = sba2 * Mat3::Identity();

@@ -35,7 +35,8 @@ YAML::Node MergeYaml(const YAML::Node& base, const YAML::Node& over) {
 /// strings only, no cycles, depth <= 8).
 Result<YAML::Node> ResolveBase(YAML::Node root, const std::string& origin, int depth) {
   if (!root.IsMap() || !root["base"].IsDefined()) return root;
-  if (depth >= 8) return InvalidArgumentError(origin + ": base: presets nest deeper than 8 (a cycle?)");
+  if (depth >= 8)
+    return InvalidArgumentError(origin + ": base: presets nest deeper than 8 (a cycle?)");
   if (!root["base"].IsScalar()) return InvalidArgumentError(origin + ": base must be a file name");
   std::filesystem::path base_path = root["base"].as<std::string>();
   if (base_path.is_relative()) {
@@ -50,7 +51,8 @@ Result<YAML::Node> ResolveBase(YAML::Node root, const std::string& origin, int d
   NV_ASSIGN_OR_RETURN(base, ResolveBase(base, base_path.string(), depth + 1));
   root.remove("base");
   if (base.IsNull()) return root;
-  if (!base.IsMap()) return InvalidArgumentError(base_path.string() + ": a preset must be a mapping");
+  if (!base.IsMap())
+    return InvalidArgumentError(base_path.string() + ": a preset must be a mapping");
   return MergeYaml(base, root);
 }
 
@@ -99,8 +101,9 @@ Status Localizer::EnableMap(std::unique_ptr<Renderer> renderer,
                             std::unique_ptr<DescriptorExtractor> descriptor,
                             const Sim3d& T_map_world) {
   if (map_) return FailedPreconditionError("map updates are already enabled");
-  NV_ASSIGN_OR_RETURN(map_, MapUpdater::Create(options_.map, std::move(renderer), std::move(descriptor),
-                                               T_map_world, estimator_->calibration()));
+  NV_ASSIGN_OR_RETURN(map_,
+                      MapUpdater::Create(options_.map, std::move(renderer), std::move(descriptor),
+                                         T_map_world, estimator_->calibration()));
   return Status::Ok();
 }
 

@@ -50,8 +50,8 @@ class Localizer {
                                                    const ImuNoise& noise);
 
   /// Turns on map updates with a renderer (map loaded) and a descriptor.
-  Status EnableMap(std::unique_ptr<Renderer> renderer, std::unique_ptr<DescriptorExtractor> descriptor,
-                   const Sim3d& T_map_world);
+  Status EnableMap(std::unique_ptr<Renderer> renderer,
+                   std::unique_ptr<DescriptorExtractor> descriptor, const Sim3d& T_map_world);
 
   Status AddImu(const ImuSample& sample) { return estimator_->AddImu(sample); }
   Status InitializeFromState(int64_t t_imu_ns, const ImuState& x, const Mat15* P = nullptr) {

@@ -51,21 +51,19 @@ struct PointInCameraJacobians {
 
 /// p_cam of p_world for a clone pose and extrinsics (see the file comment).
 Vec3 PointInCamera(const Mat3& R_world_imu, const Vec3& p_world_imu, const Mat3& R_imu_cam,
-                   const Vec3& p_imu_cam, const Vec3& p_world,
-                   PointInCameraJacobians* J = nullptr);
+                   const Vec3& p_imu_cam, const Vec3& p_world, PointInCameraJacobians* J = nullptr);
 
 struct AnchoredJacobians {
-  Mat3 d_f;          ///< wrt (alpha, beta, rho)
-  Mat3 d_theta_a;    ///< wrt the anchor clone orientation error
-  Mat3 d_p_a;        ///< wrt the anchor clone position error
-  Mat3 d_theta_c;    ///< wrt the extrinsic rotation error
-  Mat3 d_p_c;        ///< wrt the extrinsic translation error
+  Mat3 d_f;        ///< wrt (alpha, beta, rho)
+  Mat3 d_theta_a;  ///< wrt the anchor clone orientation error
+  Mat3 d_p_a;      ///< wrt the anchor clone position error
+  Mat3 d_theta_c;  ///< wrt the extrinsic rotation error
+  Mat3 d_p_c;      ///< wrt the extrinsic translation error
 };
 
 /// p_world of an anchored inverse-depth feature.
 Vec3 AnchoredToWorld(const Vec3& f, const Mat3& R_world_anchor, const Vec3& p_world_anchor,
-                     const Mat3& R_imu_cam, const Vec3& p_imu_cam,
-                     AnchoredJacobians* J = nullptr);
+                     const Mat3& R_imu_cam, const Vec3& p_imu_cam, AnchoredJacobians* J = nullptr);
 
 /// Inverse of AnchoredToWorld (requires a positive depth in the anchor camera;
 /// the caller checks).

@@ -65,8 +65,9 @@ TEST(MeasurementTest, AnchoredInverseDepthJacobiansAndInverse) {
   const Vec3 pw = AnchoredToWorld(f0, s.R, s.p, s.R_ic, s.p_ic, &J);
   EXPECT_MATRIX_NEAR(WorldToAnchored(pw, s.R, s.p, s.R_ic, s.p_ic), f0, 1e-12);
   auto fn = [&](const Eigen::VectorXd& d) -> Eigen::VectorXd {
-    return AnchoredToWorld(f0 + d.segment<3>(0), s.R * ExpSO3(d.segment<3>(3)), s.p + d.segment<3>(6),
-                           s.R_ic * ExpSO3(d.segment<3>(9)), s.p_ic + d.segment<3>(12));
+    return AnchoredToWorld(f0 + d.segment<3>(0), s.R * ExpSO3(d.segment<3>(3)),
+                           s.p + d.segment<3>(6), s.R_ic * ExpSO3(d.segment<3>(9)),
+                           s.p_ic + d.segment<3>(12));
   };
   const MatrixXd N = NumericalJacobian(fn, Eigen::VectorXd::Zero(15));
   EXPECT_MATRIX_NEAR(N.middleCols(0, 3), J.d_f, 1e-7);
@@ -79,7 +80,8 @@ TEST(MeasurementTest, AnchoredInverseDepthJacobiansAndInverse) {
     const Vec3 q = pc + d;
     return Vec3(q.x() / q.z(), q.y() / q.z(), 1.0 / q.z());
   };
-  EXPECT_MATRIX_NEAR(NumericalJacobian(g, Eigen::VectorXd::Zero(3)), InverseDepthJacobian(pc), 1e-8);
+  EXPECT_MATRIX_NEAR(NumericalJacobian(g, Eigen::VectorXd::Zero(3)), InverseDepthJacobian(pc),
+                     1e-8);
 }
 
 // A state with three clones, calibrated extrinsics, and a point seen by all.
@@ -100,7 +102,8 @@ State MakeState(Vec3* p_world) {
     MatrixXd J = MatrixXd::Zero(6, 15);
     J.block<6, 6>(0, 0).setIdentity();
     EXPECT_TRUE(st.AddVariable(VarType::kClone, c.t_cam_ns, 6, {{VarType::kImu, 0, J}},
-                               Eigen::MatrixXd::Identity(6, 6) * 1e-3).ok());
+                               Eigen::MatrixXd::Identity(6, 6) * 1e-3)
+                    .ok());
     st.clones[c.t_cam_ns] = c;
   }
   *p_world = PointInFront(s, Vec3(0.4, 0.1, 4.0));
@@ -136,7 +139,8 @@ TEST(MeasurementTest, PointSystemJacobiansMatchNumerical) {
     FeatureObservation o;
     o.t_ns = t;
     Vec2 z;
-    ProjectNormalized(PointInCamera(c.R_world_imu, c.p_world_imu, st.R_imu_cam, st.p_imu_cam, pw), &z);
+    ProjectNormalized(PointInCamera(c.R_world_imu, c.p_world_imu, st.R_imu_cam, st.p_imu_cam, pw),
+                      &z);
     o.xy = z + Vec2(1e-3, -2e-3);
     obs.push_back(o);
   }
@@ -175,7 +179,8 @@ TEST(MeasurementTest, SlamObservationJacobiansMatchNumerical) {
   const Clone& a = st.clones.at(anchor);
   f.f = WorldToAnchored(pw, a.R_world_imu, a.p_world_imu, st.R_imu_cam, st.p_imu_cam);
   f.f_fej = f.f;
-  ASSERT_TRUE(st.AddVariable(VarType::kSlamFeature, 7, 3, {}, Eigen::MatrixXd::Identity(3, 3) * 1e-3).ok());
+  ASSERT_TRUE(
+      st.AddVariable(VarType::kSlamFeature, 7, 3, {}, Eigen::MatrixXd::Identity(3, 3) * 1e-3).ok());
   st.slam[7] = f;
   LinearizationOptions lin;
   lin.mode = JacobianMode::kCurrent;
@@ -219,7 +224,8 @@ TEST(MeasurementTest, ObservabilityConstraintRemovesGaugeDirections) {
   for (const auto& [t, c] : st.clones) {
     FeatureObservation o;
     o.t_ns = t;
-    ProjectNormalized(PointInCamera(c.R_world_imu, c.p_world_imu, st.R_imu_cam, st.p_imu_cam, pw), &o.xy);
+    ProjectNormalized(PointInCamera(c.R_world_imu, c.p_world_imu, st.R_imu_cam, st.p_imu_cam, pw),
+                      &o.xy);
     obs.push_back(o);
   }
   LinearizationOptions lin;
@@ -258,7 +264,8 @@ TEST(MeasurementTest, RandomWalkTrackNoiseIsWhitened) {
   for (const auto& [t, c] : st.clones) {
     FeatureObservation o;
     o.t_ns = t;
-    ProjectNormalized(PointInCamera(c.R_world_imu, c.p_world_imu, st.R_imu_cam, st.p_imu_cam, pw), &o.xy);
+    ProjectNormalized(PointInCamera(c.R_world_imu, c.p_world_imu, st.R_imu_cam, st.p_imu_cam, pw),
+                      &o.xy);
     o.xy += Vec2(1e-3 * static_cast<double>(t % 3), -1e-3);
     obs.push_back(o);
   }
@@ -309,7 +316,8 @@ TEST(MeasurementTest, ReanchoringMovesTheFeatureAndItsCovariance) {
   f.f_fej = f.f;
   ASSERT_TRUE(st.AddVariable(VarType::kSlamFeature, 5, 3,
                              {{VarType::kClone, A, Eigen::MatrixXd::Random(3, 6) * 0.01}},
-                             Eigen::MatrixXd::Identity(3, 3) * 1e-4).ok());
+                             Eigen::MatrixXd::Identity(3, 3) * 1e-4)
+                  .ok());
   st.slam[5] = f;
   const State before = st;
   SlamFeatures slam(SlamOptions{}, LinearizationOptions{}, TriangulationOptions{});
@@ -321,10 +329,9 @@ TEST(MeasurementTest, ReanchoringMovesTheFeatureAndItsCovariance) {
   // Same world point.
   EXPECT_MATRIX_NEAR(SlamFeatures::WorldPoint(st, g, false), pw, 1e-9);
   // Covariance: numerical Jacobian of f' over (f, clone A, clone B, extrinsics).
-  std::vector<const StateVariable*> vars = {before.Find(VarType::kSlamFeature, 5),
-                                            before.Find(VarType::kClone, A),
-                                            before.Find(VarType::kClone, B),
-                                            before.Find(VarType::kExtrinsic)};
+  std::vector<const StateVariable*> vars = {
+      before.Find(VarType::kSlamFeature, 5), before.Find(VarType::kClone, A),
+      before.Find(VarType::kClone, B), before.Find(VarType::kExtrinsic)};
   auto fn = [&](const Eigen::VectorXd& d) -> Eigen::VectorXd {
     const Vec3 ff = f.f + d.segment<3>(0);
     const Clone& a = before.clones.at(A);
@@ -333,8 +340,8 @@ TEST(MeasurementTest, ReanchoringMovesTheFeatureAndItsCovariance) {
     const Vec3 pic = before.p_imu_cam + d.segment<3>(18);
     const Vec3 p = AnchoredToWorld(ff, a.R_world_imu * ExpSO3(d.segment<3>(3)),
                                    a.p_world_imu + d.segment<3>(6), Ric, pic);
-    return WorldToAnchored(p, b.R_world_imu * ExpSO3(d.segment<3>(9)), b.p_world_imu + d.segment<3>(12),
-                           Ric, pic);
+    return WorldToAnchored(p, b.R_world_imu * ExpSO3(d.segment<3>(9)),
+                           b.p_world_imu + d.segment<3>(12), Ric, pic);
   };
   const Eigen::MatrixXd J = testkit::NumericalJacobian(fn, Eigen::VectorXd::Zero(21), 1e-7);
   const Eigen::MatrixXd Pv = before.MarginalCovariance(vars);
@@ -365,7 +372,8 @@ TEST(MeasurementTest, SlamDriftNoiseInflatesOnlyTheBearings) {
     f.f_fej = f.f;
     ASSERT_TRUE(st.AddVariable(VarType::kSlamFeature, static_cast<int64_t>(id), 3,
                                {{VarType::kClone, A, Eigen::MatrixXd::Random(3, 6) * 0.01}},
-                               Eigen::MatrixXd::Identity(3, 3) * 1e-4).ok());
+                               Eigen::MatrixXd::Identity(3, 3) * 1e-4)
+                    .ok());
     st.slam[id] = f;
   }
   const Eigen::MatrixXd before = st.P();

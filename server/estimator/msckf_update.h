@@ -49,8 +49,8 @@ struct MsckfStats {
   int too_short = 0;             ///< too few clone observations
   int triangulation_failed = 0;  ///< see last_triangulation_failure
   int chi2_rejected = 0;
-  int fixed_rows = 0;            ///< rows from fixed-pose views (before projection)
-  int rows = 0;                  ///< stacked rows after nullspace projection
+  int fixed_rows = 0;  ///< rows from fixed-pose views (before projection)
+  int rows = 0;        ///< stacked rows after nullspace projection
   std::string last_triangulation_failure;
 };
 

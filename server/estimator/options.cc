@@ -170,9 +170,11 @@ Status StateOptions::Validate(const std::string& p) const {
   if (max_clones < 3 || max_clones > 60)
     return InvalidArgumentError(Rule(p + ".max_clones", "in [3, 60]", max_clones));
   if (!(sigma_extrinsic_rotation_rad > 0))
-    return InvalidArgumentError(Rule(p + ".sigma_extrinsic_rotation_rad", "> 0", sigma_extrinsic_rotation_rad));
+    return InvalidArgumentError(
+        Rule(p + ".sigma_extrinsic_rotation_rad", "> 0", sigma_extrinsic_rotation_rad));
   if (!(sigma_extrinsic_translation_m > 0))
-    return InvalidArgumentError(Rule(p + ".sigma_extrinsic_translation_m", "> 0", sigma_extrinsic_translation_m));
+    return InvalidArgumentError(
+        Rule(p + ".sigma_extrinsic_translation_m", "> 0", sigma_extrinsic_translation_m));
   if (!(sigma_time_offset_s > 0))
     return InvalidArgumentError(Rule(p + ".sigma_time_offset_s", "> 0", sigma_time_offset_s));
   if (auto m = ParseJacobianMode(measurement_jacobians); !m.ok())
@@ -183,9 +185,11 @@ Status StateOptions::Validate(const std::string& p) const {
 }
 
 Status PropagatorOptions::Validate(const std::string& p) const {
-  if (!(max_imu_gap_s > 0)) return InvalidArgumentError(Rule(p + ".max_imu_gap_s", "> 0", max_imu_gap_s));
+  if (!(max_imu_gap_s > 0))
+    return InvalidArgumentError(Rule(p + ".max_imu_gap_s", "> 0", max_imu_gap_s));
   if (!(max_imu_extrapolation_s >= 0))
-    return InvalidArgumentError(Rule(p + ".max_imu_extrapolation_s", ">= 0", max_imu_extrapolation_s));
+    return InvalidArgumentError(
+        Rule(p + ".max_imu_extrapolation_s", ">= 0", max_imu_extrapolation_s));
   if (!(gravity > 0)) return InvalidArgumentError(Rule(p + ".gravity", "> 0", gravity));
   const std::pair<const char*, double> m[] = {{"gyro_noise_multiplier", gyro_noise_multiplier},
                                               {"accel_noise_multiplier", accel_noise_multiplier},

@@ -50,9 +50,9 @@ struct StateOptions {
   bool calibrate_extrinsics = false;
   /// Estimate the camera-IMU time offset online (1 state entry).
   bool calibrate_time_offset = false;
-  double sigma_extrinsic_rotation_rad = 0.005;  ///< > 0
-  double sigma_extrinsic_translation_m = 0.005; ///< > 0
-  double sigma_time_offset_s = 0.005;           ///< > 0
+  double sigma_extrinsic_rotation_rad = 0.005;   ///< > 0
+  double sigma_extrinsic_translation_m = 0.005;  ///< > 0
+  double sigma_time_offset_s = 0.005;            ///< > 0
   /// Below this many tracked features in an image the tracking state is
   /// reported as lost (the filter keeps propagating). >= 0.
   int min_tracked_features = 10;

@@ -44,7 +44,8 @@ TEST(OptionsTest, KeysMapOneToOne) {
 }
 
 TEST(OptionsTest, ErrorsNameTheKeyPath) {
-  auto unknown = LoadEstimatorOptionsFromString("msckf:\n  triangulation:\n    max_dept: 3\n", "x.yaml");
+  auto unknown =
+      LoadEstimatorOptionsFromString("msckf:\n  triangulation:\n    max_dept: 3\n", "x.yaml");
   ASSERT_FALSE(unknown.ok());
   EXPECT_NE(unknown.status().message().find("msckf.triangulation.max_dept"), std::string::npos)
       << unknown.status().message();

@@ -31,7 +31,9 @@ Mat4 RightMat(const Q4& p) {
   return R;
 }
 Q4 Pure(const Vec3& w) { return Q4(0.0, w.x(), w.y(), w.z()); }
-Mat3 RotOf(const Q4& q_unit) { return Quat(q_unit[0], q_unit[1], q_unit[2], q_unit[3]).toRotationMatrix(); }
+Mat3 RotOf(const Q4& q_unit) {
+  return Quat(q_unit[0], q_unit[1], q_unit[2], q_unit[3]).toRotationMatrix();
+}
 
 // Normalizes m and returns the right-tangent derivative of R(m/|m|) given dm.
 Mat3 TangentOfNormalized(const Q4& m, const Mat4x3& dm, Q4* q_unit) {
@@ -64,7 +66,8 @@ Rk4Step ComputeRk4Step(const Vec3& w0, const Vec3& w1, const Vec3& a0, const Vec
 
   if (!with_jacobians) {
     s.dR = RotOf(M.normalized());
-    const Mat3 R2 = RotOf(m2.normalized()), R3 = RotOf(m3.normalized()), R4 = RotOf(m4.normalized());
+    const Mat3 R2 = RotOf(m2.normalized()), R3 = RotOf(m3.normalized()),
+               R4 = RotOf(m4.normalized());
     const Vec3 s1 = a0, s2 = R2 * am, s3 = R3 * am, s4 = R4 * a1;
     s.dv = (h / 6.0) * (s1 + 2.0 * s2 + 2.0 * s3 + s4);
     s.dp = (h * h / 6.0) * (s1 + s2 + s3);
@@ -122,9 +125,9 @@ Result<std::vector<ImuKnot>> SelectImuKnots(const std::deque<ImuSample>& buffer,
   }
   const double t_last = tsec(buffer.back());
   if (t_to > t_last + max_extrapolation_s) {
-    return OutOfRangeError("IMU data ends at " + fmt(t_last) + " s, before the propagation target " +
-                           fmt(t_to) + " s (more than max_imu_extrapolation_s = " +
-                           fmt(max_extrapolation_s) + " s)");
+    return OutOfRangeError(
+        "IMU data ends at " + fmt(t_last) + " s, before the propagation target " + fmt(t_to) +
+        " s (more than max_imu_extrapolation_s = " + fmt(max_extrapolation_s) + " s)");
   }
   // Measurement at t by linear interpolation (held after the last sample).
   auto at = [&](size_t i_after, double t) {
@@ -174,9 +177,9 @@ ImuState PropagateMean(const ImuState& x, const std::vector<ImuKnot>& knots, dou
   for (size_t k = 0; k + 1 < knots.size(); ++k) {
     const double h = knots[k + 1].t - knots[k].t;
     if (h <= 0) continue;
-    const Rk4Step s = ComputeRk4Step(knots[k].gyro - x.bias_gyro, knots[k + 1].gyro - x.bias_gyro,
-                                     knots[k].accel - x.bias_accel,
-                                     knots[k + 1].accel - x.bias_accel, h, false);
+    const Rk4Step s =
+        ComputeRk4Step(knots[k].gyro - x.bias_gyro, knots[k + 1].gyro - x.bias_gyro,
+                       knots[k].accel - x.bias_accel, knots[k + 1].accel - x.bias_accel, h, false);
     y.p_world_imu += y.v_world_imu * h + 0.5 * g * h * h + y.R_world_imu * s.dp;
     y.v_world_imu += g * h + y.R_world_imu * s.dv;
     y.R_world_imu = y.R_world_imu * s.dR;
@@ -279,7 +282,8 @@ void PropagateCovariance(const Mat15& Phi, const Mat15& Q, MatrixXd* P) {
     M.topRightCorner(15, n - 15) = rest;
     M.bottomLeftCorner(n - 15, 15) = rest.transpose();
   }
-  M.topLeftCorner<15, 15>() = 0.5 * (M.topLeftCorner<15, 15>() + M.topLeftCorner<15, 15>().transpose()).eval();
+  M.topLeftCorner<15, 15>() =
+      0.5 * (M.topLeftCorner<15, 15>() + M.topLeftCorner<15, 15>().transpose()).eval();
 }
 
 }  // namespace nerfvins::estimator

@@ -71,8 +71,7 @@ struct ImuKnot {
 /// at most `max_extrapolation_s`. Errors (OUT_OF_RANGE) name the times when the
 /// buffer does not cover the interval. t_to < t_from is INVALID_ARGUMENT.
 Result<std::vector<ImuKnot>> SelectImuKnots(const std::deque<ImuSample>& buffer, int64_t epoch_ns,
-                                            double t_from, double t_to,
-                                            double max_extrapolation_s);
+                                            double t_from, double t_to, double max_extrapolation_s);
 
 /// Result of propagating over a list of knots.
 struct Propagation {

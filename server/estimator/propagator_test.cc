@@ -37,7 +37,8 @@ std::vector<ImuKnot> MakeKnots(double duration, double rate_hz) {
     const double t = i / rate_hz;
     ImuKnot k;
     k.t = t;
-    k.gyro = Vec3(1.2 * std::sin(3.0 * t) + 0.3, -0.8 * std::cos(2.0 * t), 0.5 + 0.7 * std::sin(5.0 * t));
+    k.gyro = Vec3(1.2 * std::sin(3.0 * t) + 0.3, -0.8 * std::cos(2.0 * t),
+                  0.5 + 0.7 * std::sin(5.0 * t));
     k.accel = Vec3(0.5 * std::cos(4.0 * t), 9.0 + std::sin(2.0 * t), 2.0 * std::sin(3.0 * t));
     knots.push_back(k);
   }
@@ -131,9 +132,9 @@ TEST(PropagatorTest, MeanMatchesAnalyticMotion) {
 TEST(PropagatorTest, FejPhiKeepsYawAndPositionUnobservable) {
   const auto knots = MakeKnots(0.1, 200.0);
   const ImuState x = MakeState();
-  ImuState x_fej = Boxplus(x, (VectorXd(15) << 0.01, -0.02, 0.03, 0.05, 0.02, -0.04, 0.01, 0.02,
-                               -0.03, 0, 0, 0, 0, 0, 0)
-                                  .finished());
+  ImuState x_fej = Boxplus(
+      x, (VectorXd(15) << 0.01, -0.02, 0.03, 0.05, 0.02, -0.04, 0.01, 0.02, -0.03, 0, 0, 0, 0, 0, 0)
+             .finished());
   const Propagation prop = PropagateWithCovariance(x, &x_fej, knots, ImuNoise{});
   // Nullspace N(x) = [R^T e_z; -[p]x e_z; -[v]x e_z; 0; 0] (yaw) and [0; I; 0; 0; 0].
   auto nullspace = [](const ImuState& s) {
@@ -217,7 +218,8 @@ TEST(PropagatorTest, SelectKnotsInterpolatesEndsAndReportsGaps) {
   EXPECT_EQ(same->size(), 1u);
   auto beyond = SelectImuKnots(buf, epoch, 0.05, 0.2, 0.01);
   EXPECT_EQ(beyond.status().code(), StatusCode::kOutOfRange);
-  EXPECT_NE(beyond.status().message().find("0.200000"), std::string::npos) << beyond.status().message();
+  EXPECT_NE(beyond.status().message().find("0.200000"), std::string::npos)
+      << beyond.status().message();
   auto backward = SelectImuKnots(buf, epoch, 0.05, 0.04, 0.0);
   EXPECT_EQ(backward.status().code(), StatusCode::kInvalidArgument);
   auto held = SelectImuKnots(buf, epoch, 0.09, 0.105, 0.01);

@@ -79,9 +79,10 @@ bool SlamFeatures::BuildObservation(const State& state, const SlamFeature& f, in
   const StateVariable* ve = state.Find(VarType::kExtrinsic);
   if (!vk || !va) return false;
   // Residual at the current estimate.
-  const Vec3 p_w = AnchoredToWorld(f.f, ca.R_world_imu, ca.p_world_imu, state.R_imu_cam,
-                                   state.p_imu_cam);
-  const Vec3 p_c = PointInCamera(ck.R_world_imu, ck.p_world_imu, state.R_imu_cam, state.p_imu_cam, p_w);
+  const Vec3 p_w =
+      AnchoredToWorld(f.f, ca.R_world_imu, ca.p_world_imu, state.R_imu_cam, state.p_imu_cam);
+  const Vec3 p_c =
+      PointInCamera(ck.R_world_imu, ck.p_world_imu, state.R_imu_cam, state.p_imu_cam, p_w);
   Vec2 h;
   if (!ProjectNormalized(p_c, &h)) return false;
   // Jacobians.
@@ -144,8 +145,8 @@ bool SlamFeatures::BuildFixedObservation(const State& state, const SlamFeature& 
   if (!va) return false;
   const Clone& ca = ia->second;
   const Mat3 R_rw = o.T_world_cam.R().transpose();
-  const Vec3 p_w = AnchoredToWorld(f.f, ca.R_world_imu, ca.p_world_imu, state.R_imu_cam,
-                                   state.p_imu_cam);
+  const Vec3 p_w =
+      AnchoredToWorld(f.f, ca.R_world_imu, ca.p_world_imu, state.R_imu_cam, state.p_imu_cam);
   Vec2 h;
   if (!ProjectNormalized(R_rw * (p_w - o.T_world_cam.p()), &h)) return false;
   const AnchorLin al = LinearizeAnchor(state, ca, f.f, lin_.fej());
@@ -214,8 +215,9 @@ Status SlamFeatures::Initialize(State* state, const std::vector<FeatureTrack>& c
       continue;
     }
     const Clone& ca = state->clones.at(anchor);
-    const Vec3 p_ac = state->R_imu_cam.transpose() *
-                      (ca.R_world_imu.transpose() * (tri.p_world - ca.p_world_imu) - state->p_imu_cam);
+    const Vec3 p_ac =
+        state->R_imu_cam.transpose() *
+        (ca.R_world_imu.transpose() * (tri.p_world - ca.p_world_imu) - state->p_imu_cam);
     if (!(p_ac.z() > tri_.min_depth)) {
       ++stats->init_rejected;
       continue;
@@ -443,11 +445,11 @@ Status SlamFeatures::Reanchor(State* state, int64_t t_old, int64_t t_new, SlamSt
   for (FeatureId id : ids) {
     SlamFeature& f = state->slam.at(id);
     AnchoredJacobians Ja;
-    const Vec3 p_w = AnchoredToWorld(f.f, A.R_world_imu, A.p_world_imu, state->R_imu_cam,
-                                     state->p_imu_cam, &Ja);
+    const Vec3 p_w =
+        AnchoredToWorld(f.f, A.R_world_imu, A.p_world_imu, state->R_imu_cam, state->p_imu_cam, &Ja);
     PointInCameraJacobians Jb;
-    const Vec3 p_bc = PointInCamera(B.R_world_imu, B.p_world_imu, state->R_imu_cam,
-                                    state->p_imu_cam, p_w, &Jb);
+    const Vec3 p_bc =
+        PointInCamera(B.R_world_imu, B.p_world_imu, state->R_imu_cam, state->p_imu_cam, p_w, &Jb);
     if (!(p_bc.z() > 0.5 * tri_.min_depth)) {
       drop.push_back(id);
       continue;
@@ -466,7 +468,8 @@ Status SlamFeatures::Reanchor(State* state, int64_t t_old, int64_t t_new, SlamSt
       JE << D * Jb.d_theta_c + Dw * Ja.d_theta_c, D * Jb.d_p_c + Dw * Ja.d_p_c;
       J.push_back({VarType::kExtrinsic, 0, JE});
     }
-    NV_RETURN_IF_ERROR(state->TransformVariable(VarType::kSlamFeature, static_cast<int64_t>(id), J));
+    NV_RETURN_IF_ERROR(
+        state->TransformVariable(VarType::kSlamFeature, static_cast<int64_t>(id), J));
     // First estimate moved with the first-estimate poses.
     const Vec3 p_w_fej = AnchoredToWorld(f.f_fej, A.R_world_imu_fej, A.p_world_imu_fej,
                                          state->R_imu_cam, state->p_imu_cam);

@@ -59,13 +59,13 @@ struct SlamOptions {
 };
 
 struct SlamStats {
-  int updated = 0;          ///< features used in this frame's update
-  int rejected = 0;         ///< observations rejected by the chi^2 gate
+  int updated = 0;   ///< features used in this frame's update
+  int rejected = 0;  ///< observations rejected by the chi^2 gate
   int initialized = 0;
-  int init_rejected = 0;    ///< candidates that failed triangulation or the gate
-  int removed = 0;          ///< lost or invalid features marginalized
+  int init_rejected = 0;  ///< candidates that failed triangulation or the gate
+  int removed = 0;        ///< lost or invalid features marginalized
   int reanchored = 0;
-  int fixed_used = 0;       ///< fixed-pose observations applied to SLAM features
+  int fixed_used = 0;  ///< fixed-pose observations applied to SLAM features
 };
 
 class SlamFeatures {

@@ -94,7 +94,8 @@ Status State::AddVariable(VarType type, int64_t id, int size, const std::vector<
   const int n = dim();
   // Rows of the new block: sum_i J_i P_i,all.
   MatrixXd rows = MatrixXd::Zero(size, n);
-  for (size_t i = 0; i < J.size(); ++i) rows.noalias() += J[i].J * P_.middleRows(vs[i]->offset, vs[i]->size);
+  for (size_t i = 0; i < J.size(); ++i)
+    rows.noalias() += J[i].J * P_.middleRows(vs[i]->offset, vs[i]->size);
   MatrixXd Pnn = Q;
   for (size_t i = 0; i < J.size(); ++i)
     Pnn.noalias() += rows.middleCols(vs[i]->offset, vs[i]->size) * J[i].J.transpose();
@@ -123,8 +124,10 @@ Status State::AddVariables(const std::vector<NewVariable>& nv) {
                            std::to_string(v.id) + " already exists");
     }
     for (size_t j = 0; j < i; ++j)
-      if (nv[j].type == v.type && nv[j].id == v.id) return InternalError("state: duplicate new variable");
-    if (v.Q.rows() != v.size || v.Q.cols() != v.size) return InternalError("state: AddVariables Q size");
+      if (nv[j].type == v.type && nv[j].id == v.id)
+        return InternalError("state: duplicate new variable");
+    if (v.Q.rows() != v.size || v.Q.cols() != v.size)
+      return InternalError("state: AddVariables Q size");
     NV_RETURN_IF_ERROR(CheckJacobians(v.J, v.size, &vs[i]));
     rows[i] = MatrixXd::Zero(v.size, n);
     for (size_t k = 0; k < v.J.size(); ++k)
@@ -141,7 +144,8 @@ Status State::AddVariables(const std::vector<NewVariable>& nv) {
     for (size_t j = 0; j <= i; ++j) {
       MatrixXd C = MatrixXd::Zero(nv[i].size, nv[j].size);
       for (size_t k = 0; k < nv[j].J.size(); ++k)
-        C.noalias() += rows[i].middleCols(vs[j][k]->offset, vs[j][k]->size) * nv[j].J[k].J.transpose();
+        C.noalias() +=
+            rows[i].middleCols(vs[j][k]->offset, vs[j][k]->size) * nv[j].J[k].J.transpose();
       if (i == j) C = 0.5 * (C + C.transpose()).eval() + nv[i].Q;
       Pn.block(oi, oj, nv[i].size, nv[j].size) = C;
       Pn.block(oj, oi, nv[j].size, nv[i].size) = C.transpose();
@@ -221,7 +225,8 @@ Status State::TransformVariable(VarType type, int64_t id, const std::vector<VarJ
   std::vector<const StateVariable*> vs;
   NV_RETURN_IF_ERROR(CheckJacobians(J, size, &vs));
   MatrixXd rows = MatrixXd::Zero(size, dim());
-  for (size_t i = 0; i < J.size(); ++i) rows.noalias() += J[i].J * P_.middleRows(vs[i]->offset, vs[i]->size);
+  for (size_t i = 0; i < J.size(); ++i)
+    rows.noalias() += J[i].J * P_.middleRows(vs[i]->offset, vs[i]->size);
   MatrixXd Pvv = MatrixXd::Zero(size, size);
   for (size_t i = 0; i < J.size(); ++i)
     Pvv.noalias() += rows.middleCols(vs[i]->offset, vs[i]->size) * J[i].J.transpose();
@@ -325,7 +330,8 @@ Status State::ApplyUpdate(const MatrixXd& PHt, const MatrixXd& S_in, const Vecto
   const int n = dim();
   const MatrixXd S = 0.5 * (S_in + S_in.transpose());
   Eigen::LLT<MatrixXd> llt(S);
-  if (llt.info() != Eigen::Success) return InternalError("state: innovation covariance not positive definite");
+  if (llt.info() != Eigen::Success)
+    return InternalError("state: innovation covariance not positive definite");
   // W = L^-1 (P H^T)^T  (m x n);  dx = W^T L^-1 r;  P -= W^T W.
   MatrixXd W = PHt.transpose();
   llt.matrixL().solveInPlace(W);
@@ -356,8 +362,8 @@ bool State::IsFinite() const {
   if (!P_.allFinite()) return false;
   for (int i = 0; i < dim(); ++i)
     if (!(P_(i, i) > 0)) return false;
-  if (!imu.R_world_imu.allFinite() || !imu.p_world_imu.allFinite() || !imu.v_world_imu.allFinite() ||
-      !imu.bias_gyro.allFinite() || !imu.bias_accel.allFinite())
+  if (!imu.R_world_imu.allFinite() || !imu.p_world_imu.allFinite() ||
+      !imu.v_world_imu.allFinite() || !imu.bias_gyro.allFinite() || !imu.bias_accel.allFinite())
     return false;
   for (const auto& [t, c] : clones)
     if (!c.R_world_imu.allFinite() || !c.p_world_imu.allFinite()) return false;

@@ -63,7 +63,13 @@ using Eigen::VectorXd;
 /// Gravity in the world frame (DESIGN.md): g = (0, 0, -kGravity).
 constexpr double kGravity = 9.81;
 
-enum class VarType : uint8_t { kImu = 0, kClone = 1, kSlamFeature = 2, kExtrinsic = 3, kTimeOffset = 4 };
+enum class VarType : uint8_t {
+  kImu = 0,
+  kClone = 1,
+  kSlamFeature = 2,
+  kExtrinsic = 3,
+  kTimeOffset = 4
+};
 const char* VarTypeName(VarType type);
 
 /// One block of the error state.
@@ -125,8 +131,8 @@ class State {
   ImuState imu_fej;
   double t_imu_s = 0;  ///< time of the IMU state, imu clock, s since `epoch_ns`
   int64_t epoch_ns = 0;
-  std::map<int64_t, Clone> clones;          ///< by camera stamp, oldest first
-  std::map<FeatureId, SlamFeature> slam;    ///< by feature id
+  std::map<int64_t, Clone> clones;        ///< by camera stamp, oldest first
+  std::map<FeatureId, SlamFeature> slam;  ///< by feature id
   Mat3 R_imu_cam = Mat3::Identity();
   Vec3 p_imu_cam = Vec3::Zero();
   Mat3 R_imu_cam_fej = Mat3::Identity();

@@ -32,7 +32,8 @@ TEST(StateTest, AddVariableAppendsJacobianCovariance) {
   J.block<3, 3>(0, 0).setIdentity();
   J.block<3, 3>(3, 3).setIdentity();
   const MatrixXd P0 = s.P();
-  ASSERT_TRUE(s.AddVariable(VarType::kClone, 100, 6, {{VarType::kImu, 0, J}}, MatrixXd::Zero(6, 6)).ok());
+  ASSERT_TRUE(
+      s.AddVariable(VarType::kClone, 100, 6, {{VarType::kImu, 0, J}}, MatrixXd::Zero(6, 6)).ok());
   ASSERT_EQ(s.dim(), 21);
   const StateVariable* v = s.Find(VarType::kClone, 100);
   ASSERT_NE(v, nullptr);
@@ -41,20 +42,28 @@ TEST(StateTest, AddVariableAppendsJacobianCovariance) {
   EXPECT_MATRIX_NEAR(s.P().block(15, 0, 6, 15), P0.topRows(6), 1e-14);
   EXPECT_MATRIX_NEAR(s.P(), s.P().transpose(), 0.0);
   // Duplicate id and wrong sizes are errors.
-  EXPECT_FALSE(s.AddVariable(VarType::kClone, 100, 6, {{VarType::kImu, 0, J}}, MatrixXd::Zero(6, 6)).ok());
+  EXPECT_FALSE(
+      s.AddVariable(VarType::kClone, 100, 6, {{VarType::kImu, 0, J}}, MatrixXd::Zero(6, 6)).ok());
   EXPECT_FALSE(s.AddVariable(VarType::kClone, 101, 6, {{VarType::kImu, 0, MatrixXd::Zero(6, 14)}},
-                             MatrixXd::Zero(6, 6)).ok());
+                             MatrixXd::Zero(6, 6))
+                   .ok());
   EXPECT_FALSE(s.AddVariable(VarType::kClone, 102, 6, {{VarType::kClone, 7, MatrixXd::Zero(6, 6)}},
-                             MatrixXd::Zero(6, 6)).ok());
+                             MatrixXd::Zero(6, 6))
+                   .ok());
 }
 
 TEST(StateTest, RemoveVariableShiftsOffsets) {
   State s = MakeState();
   MatrixXd J = MatrixXd::Random(6, 15);
-  ASSERT_TRUE(s.AddVariable(VarType::kClone, 1, 6, {{VarType::kImu, 0, J}}, MatrixXd::Identity(6, 6)).ok());
-  ASSERT_TRUE(s.AddVariable(VarType::kClone, 2, 6, {{VarType::kImu, 0, J}}, 2 * MatrixXd::Identity(6, 6)).ok());
-  ASSERT_TRUE(s.AddVariable(VarType::kSlamFeature, 9, 3, {{VarType::kClone, 2, MatrixXd::Random(3, 6)}},
-                            MatrixXd::Identity(3, 3)).ok());
+  ASSERT_TRUE(
+      s.AddVariable(VarType::kClone, 1, 6, {{VarType::kImu, 0, J}}, MatrixXd::Identity(6, 6)).ok());
+  ASSERT_TRUE(
+      s.AddVariable(VarType::kClone, 2, 6, {{VarType::kImu, 0, J}}, 2 * MatrixXd::Identity(6, 6))
+          .ok());
+  ASSERT_TRUE(s.AddVariable(VarType::kSlamFeature, 9, 3,
+                            {{VarType::kClone, 2, MatrixXd::Random(3, 6)}},
+                            MatrixXd::Identity(3, 3))
+                  .ok());
   const MatrixXd P = s.P();
   ASSERT_TRUE(s.RemoveVariable(VarType::kClone, 1).ok());
   EXPECT_EQ(s.dim(), 24);
@@ -73,9 +82,11 @@ TEST(StateTest, RemoveVariableShiftsOffsets) {
 TEST(StateTest, EkfUpdateMatchesDenseFormula) {
   State s = MakeState();
   ASSERT_TRUE(s.AddVariable(VarType::kClone, 5, 6, {{VarType::kImu, 0, MatrixXd::Random(6, 15)}},
-                            MatrixXd::Identity(6, 6)).ok());
+                            MatrixXd::Identity(6, 6))
+                  .ok());
   ASSERT_TRUE(s.AddVariable(VarType::kClone, 6, 6, {{VarType::kImu, 0, MatrixXd::Random(6, 15)}},
-                            MatrixXd::Identity(6, 6)).ok());
+                            MatrixXd::Identity(6, 6))
+                  .ok());
   const MatrixXd P = s.P();
   // Measurement on clone 6 and the IMU, in that column order.
   const MatrixXd Hsub = MatrixXd::Random(4, 21);
@@ -111,13 +122,17 @@ TEST(StateTest, EkfUpdateRejectsNonFiniteInput) {
 TEST(StateTest, TransformVariableIsALinearMap) {
   State s = MakeState();
   ASSERT_TRUE(s.AddVariable(VarType::kClone, 1, 6, {{VarType::kImu, 0, MatrixXd::Random(6, 15)}},
-                            MatrixXd::Identity(6, 6)).ok());
-  ASSERT_TRUE(s.AddVariable(VarType::kSlamFeature, 3, 3, {{VarType::kClone, 1, MatrixXd::Random(3, 6)}},
-                            MatrixXd::Identity(3, 3)).ok());
+                            MatrixXd::Identity(6, 6))
+                  .ok());
+  ASSERT_TRUE(s.AddVariable(VarType::kSlamFeature, 3, 3,
+                            {{VarType::kClone, 1, MatrixXd::Random(3, 6)}},
+                            MatrixXd::Identity(3, 3))
+                  .ok());
   const MatrixXd P = s.P();
   const MatrixXd Jf = MatrixXd::Random(3, 3), Jc = MatrixXd::Random(3, 6);
   ASSERT_TRUE(s.TransformVariable(VarType::kSlamFeature, 3,
-                                  {{VarType::kSlamFeature, 3, Jf}, {VarType::kClone, 1, Jc}}).ok());
+                                  {{VarType::kSlamFeature, 3, Jf}, {VarType::kClone, 1, Jc}})
+                  .ok());
   MatrixXd T = MatrixXd::Identity(s.dim(), s.dim());
   T.block(21, 21, 3, 3) = Jf;
   T.block(21, 15, 3, 6) = Jc;
@@ -145,15 +160,24 @@ namespace {
 TEST(StateTest, BatchAddAndRemoveEqualOneByOne) {
   State a = MakeState();
   ASSERT_TRUE(a.AddVariable(VarType::kClone, 1, 6, {{VarType::kImu, 0, MatrixXd::Random(6, 15)}},
-                            MatrixXd::Identity(6, 6)).ok());
+                            MatrixXd::Identity(6, 6))
+                  .ok());
   State b = a;
-  const MatrixXd J1 = MatrixXd::Random(3, 6), J2 = MatrixXd::Random(3, 6), J3 = MatrixXd::Random(3, 15);
-  ASSERT_TRUE(a.AddVariable(VarType::kSlamFeature, 10, 3, {{VarType::kClone, 1, J1}}, MatrixXd::Identity(3, 3)).ok());
-  ASSERT_TRUE(a.AddVariable(VarType::kSlamFeature, 11, 3, {{VarType::kClone, 1, J2}, {VarType::kImu, 0, J3}},
-                            2 * MatrixXd::Identity(3, 3)).ok());
+  const MatrixXd J1 = MatrixXd::Random(3, 6), J2 = MatrixXd::Random(3, 6),
+                 J3 = MatrixXd::Random(3, 15);
+  ASSERT_TRUE(a.AddVariable(VarType::kSlamFeature, 10, 3, {{VarType::kClone, 1, J1}},
+                            MatrixXd::Identity(3, 3))
+                  .ok());
+  ASSERT_TRUE(a.AddVariable(VarType::kSlamFeature, 11, 3,
+                            {{VarType::kClone, 1, J2}, {VarType::kImu, 0, J3}},
+                            2 * MatrixXd::Identity(3, 3))
+                  .ok());
   std::vector<State::NewVariable> nv(2);
   nv[0] = {VarType::kSlamFeature, 10, 3, {{VarType::kClone, 1, J1}}, MatrixXd::Identity(3, 3)};
-  nv[1] = {VarType::kSlamFeature, 11, 3, {{VarType::kClone, 1, J2}, {VarType::kImu, 0, J3}},
+  nv[1] = {VarType::kSlamFeature,
+           11,
+           3,
+           {{VarType::kClone, 1, J2}, {VarType::kImu, 0, J3}},
            2 * MatrixXd::Identity(3, 3)};
   ASSERT_TRUE(b.AddVariables(nv).ok());
   EXPECT_MATRIX_NEAR(a.P(), b.P(), 1e-12);

@@ -123,7 +123,8 @@ TriangulationResult Triangulate(const std::vector<TriangulationView>& views,
       if (e) e->segment<2>(2 * i) = ei;
       if (J) {
         Eigen::Matrix<double, 2, 3> dpi;
-        dpi << 1.0 / q.z(), 0.0, -q.x() / (q.z() * q.z()), 0.0, 1.0 / q.z(), -q.y() / (q.z() * q.z());
+        dpi << 1.0 / q.z(), 0.0, -q.x() / (q.z() * q.z()), 0.0, 1.0 / q.z(),
+            -q.y() / (q.z() * q.z());
         Mat3 dq;
         dq.col(0) = R_ia[i].col(0);
         dq.col(1) = R_ia[i].col(1);
@@ -211,8 +212,8 @@ TriangulationResult Triangulate(const std::vector<TriangulationView>& views,
   }
   if (!(r.rms_sigma <= o.max_rms_sigma)) {
     r.failure = TriangulationFailure::kLargeResidual;
-    r.message = "RMS residual " + Num(r.rms_sigma) + " sigma above max_rms_sigma " +
-                Num(o.max_rms_sigma);
+    r.message =
+        "RMS residual " + Num(r.rms_sigma) + " sigma above max_rms_sigma " + Num(o.max_rms_sigma);
     return r;
   }
   return r;

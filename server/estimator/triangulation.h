@@ -50,8 +50,8 @@ struct TriangulationOptions {
 
 struct TriangulationView {
   SE3d T_world_cam;
-  Vec2 z = Vec2::Zero();       ///< undistorted normalized coordinate
-  Mat2 W = Mat2::Identity();   ///< whitening (W^T W = information)
+  Vec2 z = Vec2::Zero();      ///< undistorted normalized coordinate
+  Mat2 W = Mat2::Identity();  ///< whitening (W^T W = information)
 };
 
 enum class TriangulationFailure {
@@ -68,7 +68,7 @@ const char* TriangulationFailureName(TriangulationFailure f);
 
 struct TriangulationResult {
   TriangulationFailure failure = TriangulationFailure::kNone;
-  std::string message;   ///< why it failed (empty on success)
+  std::string message;  ///< why it failed (empty on success)
   Vec3 p_world = Vec3::Zero();
   double condition = 0;
   double parallax_deg = 0;

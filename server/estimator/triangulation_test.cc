@@ -25,7 +25,8 @@ std::vector<SE3d> Cameras(int n, double baseline) {
   R << 0, 0, 1, -1, 0, 0, 0, -1, 0;  // cam z = world x
   for (int i = 0; i < n; ++i) {
     const double s = static_cast<double>(i) / std::max(1, n - 1);
-    T.push_back(SE3d(R * ExpSO3(Vec3(0.02 * s, -0.03 * s, 0.01 * s)), Vec3(0, baseline * s, 0.1 * baseline * s)));
+    T.push_back(SE3d(R * ExpSO3(Vec3(0.02 * s, -0.03 * s, 0.01 * s)),
+                     Vec3(0, baseline * s, 0.1 * baseline * s)));
   }
   return T;
 }
@@ -75,7 +76,8 @@ TEST(TriangulationTest, ReportsWhyItFails) {
   const Vec3 p(4.0, 0.0, 0.0);
   TriangulationOptions o;
   // One view.
-  EXPECT_EQ(Triangulate({View(Cameras(1, 0)[0], p)}, o).failure, TriangulationFailure::kTooFewViews);
+  EXPECT_EQ(Triangulate({View(Cameras(1, 0)[0], p)}, o).failure,
+            TriangulationFailure::kTooFewViews);
   // No baseline: the rays are parallel.
   std::vector<TriangulationView> same;
   for (int i = 0; i < 4; ++i) same.push_back(View(SE3d(Cameras(1, 0)[0].R(), Vec3::Zero()), p));

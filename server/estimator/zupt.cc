@@ -24,7 +24,8 @@ Result<bool> ZuptUpdater::TryUpdate(State* state, const std::vector<ImuKnot>& kn
                                     double disparity_px, std::string* why) {
   std::ostringstream os;
   os.precision(3);
-  if (options_.max_disparity_px > 0 && disparity_px >= 0 && disparity_px > options_.max_disparity_px) {
+  if (options_.max_disparity_px > 0 && disparity_px >= 0 &&
+      disparity_px > options_.max_disparity_px) {
     os << "disparity " << disparity_px << " px above max_disparity_px";
     *why = os.str();
     return false;
@@ -36,7 +37,8 @@ Result<bool> ZuptUpdater::TryUpdate(State* state, const std::vector<ImuKnot>& kn
     return false;
   }
   // Samples strictly inside plus the end (the start knot belongs to the last interval).
-  const int n = static_cast<int>(knots.size()) > 1 ? static_cast<int>(knots.size()) - 1 : static_cast<int>(knots.size());
+  const int n = static_cast<int>(knots.size()) > 1 ? static_cast<int>(knots.size()) - 1
+                                                   : static_cast<int>(knots.size());
   const int first = static_cast<int>(knots.size()) - n;
   const int rows = 6 * n + 3;
   const double rate = noise_.rate_hz > 0 ? noise_.rate_hz : 200.0;

@@ -107,7 +107,8 @@ class SE3d {
   SE3d(const Quat& q, const Vec3& p) : q_(q.normalized()), p_(p) {}
   SE3d(const Mat3& R, const Vec3& p) : q_(Quat(R).normalized()), p_(p) {}
   /// From a 4x4 homogeneous matrix (the rotation block is re-orthonormalized).
-  explicit SE3d(const Mat4& T) : q_(Quat(Mat3(T.block<3, 3>(0, 0))).normalized()), p_(T.block<3, 1>(0, 3)) {}
+  explicit SE3d(const Mat4& T)
+      : q_(Quat(Mat3(T.block<3, 3>(0, 0))).normalized()), p_(T.block<3, 1>(0, 3)) {}
 
   static SE3d Identity() { return SE3d(); }
   /// From a quaternion that is already unit norm (e.g. read back from a
@@ -196,7 +197,9 @@ class Sim3d {
     const Quat qi = q_.conjugate();
     return Sim3d(1.0 / s_, qi, -(qi * p_) / s_);
   }
-  Sim3d operator*(const Sim3d& o) const { return Sim3d(s_ * o.s_, q_ * o.q_, s_ * (q_ * o.p_) + p_); }
+  Sim3d operator*(const Sim3d& o) const {
+    return Sim3d(s_ * o.s_, q_ * o.q_, s_ * (q_ * o.p_) + p_);
+  }
   Vec3 operator*(const Vec3& x) const { return s_ * (q_ * x) + p_; }
 
   /// Maps a rigid pose T_b_c into frame a: the result has the rotation

@@ -67,8 +67,7 @@ Result<std::unique_ptr<PluginRenderer>> PluginRenderer::Create(
     std::shared_ptr<const PluginLibrary> library, const std::string& config_yaml) {
   if (library == nullptr) return InvalidArgumentError("PluginRenderer::Create: library is NULL");
   const nv_renderer_vtable_v1* vt = library->renderer();
-  if (vt == nullptr)
-    return InvalidArgumentError(library->Label() + " is not a renderer plugin");
+  if (vt == nullptr) return InvalidArgumentError(library->Label() + " is not a renderer plugin");
   void* handle = nullptr;
   const int rc = vt->create(config_yaml.c_str(), &handle);
   if (rc != NV_OK) {
@@ -134,8 +133,8 @@ Result<RenderedView> PluginRenderer::Render(const SE3d& T_map_render, const Came
     if (out.depth != nullptr)
       view.depth = cv::Mat(out.height, out.width, CV_32FC1, const_cast<float*>(out.depth)).clone();
   } catch (const std::exception& e) {
-    return ResourceExhaustedError(library_->Label() + ": render: cannot copy the result: " +
-                                  e.what());
+    return ResourceExhaustedError(library_->Label() +
+                                  ": render: cannot copy the result: " + e.what());
   }
   view.T_map_rendered = *T_rendered;
   view.camera = *rendered_camera;
@@ -207,8 +206,8 @@ Result<FeatureSet> PluginDescriptorExtractor::DetectAndDescribe(const cv::Mat& i
   }
   nv_features out;
   std::memset(&out, 0, sizeof(out));
-  const int rc = library_->descriptor()->detect_describe(handle_, &img, mask.empty() ? nullptr : &msk,
-                                                         max_features, &out);
+  const int rc = library_->descriptor()->detect_describe(
+      handle_, &img, mask.empty() ? nullptr : &msk, max_features, &out);
   if (rc != NV_OK) return PluginError("detect_describe", rc);
 
   const std::string bad = library_->Label() + ": detect_describe returned an invalid result: ";
@@ -241,8 +240,8 @@ Result<FeatureSet> PluginDescriptorExtractor::DetectAndDescribe(const cv::Mat& i
       features.descriptors = cv::Mat(0, out.descriptor_size, type);
     }
   } catch (const std::exception& e) {
-    return ResourceExhaustedError(library_->Label() + ": detect_describe: cannot copy the result: " +
-                                  e.what());
+    return ResourceExhaustedError(library_->Label() +
+                                  ": detect_describe: cannot copy the result: " + e.what());
   }
   features.norm_type = out.norm_type == NV_NORM_HAMMING ? cv::NORM_HAMMING : cv::NORM_L2;
   return features;
@@ -270,7 +269,8 @@ Result<std::string> BuildMap(const PluginLibrary& library, const BuildMapRequest
   const char* metrics = nullptr;
   const int rc = vt->build_map(&req, &metrics);
   if (rc != NV_OK) {
-    std::string msg = library.Label() + ": build_map failed: " + SafeMessage(vt->last_error, nullptr);
+    std::string msg =
+        library.Label() + ": build_map failed: " + SafeMessage(vt->last_error, nullptr);
     if (!ctx.error.empty()) msg += " (the progress callback threw: " + ctx.error + ")";
     return PluginStatus(rc, msg);
   }

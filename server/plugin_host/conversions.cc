@@ -14,9 +14,15 @@ nv_camera ToNvCamera(const Camera& camera) {
   c.cx = camera.cx();
   c.cy = camera.cy();
   switch (camera.model()) {
-    case DistortionModel::kNone: c.distortion_model = NV_DISTORTION_NONE; break;
-    case DistortionModel::kRadtan: c.distortion_model = NV_DISTORTION_RADTAN; break;
-    case DistortionModel::kEquidistant: c.distortion_model = NV_DISTORTION_EQUIDISTANT; break;
+    case DistortionModel::kNone:
+      c.distortion_model = NV_DISTORTION_NONE;
+      break;
+    case DistortionModel::kRadtan:
+      c.distortion_model = NV_DISTORTION_RADTAN;
+      break;
+    case DistortionModel::kEquidistant:
+      c.distortion_model = NV_DISTORTION_EQUIDISTANT;
+      break;
   }
   const Vec4 d = camera.distortion();
   for (int i = 0; i < 4; ++i) c.distortion[i] = d[i];
@@ -26,16 +32,22 @@ nv_camera ToNvCamera(const Camera& camera) {
 Result<Camera> FromNvCamera(const nv_camera& c, const std::string& what) {
   DistortionModel model;
   switch (c.distortion_model) {
-    case NV_DISTORTION_NONE: model = DistortionModel::kNone; break;
-    case NV_DISTORTION_RADTAN: model = DistortionModel::kRadtan; break;
-    case NV_DISTORTION_EQUIDISTANT: model = DistortionModel::kEquidistant; break;
+    case NV_DISTORTION_NONE:
+      model = DistortionModel::kNone;
+      break;
+    case NV_DISTORTION_RADTAN:
+      model = DistortionModel::kRadtan;
+      break;
+    case NV_DISTORTION_EQUIDISTANT:
+      model = DistortionModel::kEquidistant;
+      break;
     default:
       return InvalidArgumentError(what + ".distortion_model " + std::to_string(c.distortion_model) +
                                   " is not 0 (none), 1 (radtan) or 2 (equidistant)");
   }
-  Result<Camera> camera = Camera::Create(c.width, c.height, c.fx, c.fy, c.cx, c.cy, model,
-                                         Vec4(c.distortion[0], c.distortion[1], c.distortion[2],
-                                              c.distortion[3]));
+  Result<Camera> camera =
+      Camera::Create(c.width, c.height, c.fx, c.fy, c.cx, c.cy, model,
+                     Vec4(c.distortion[0], c.distortion[1], c.distortion[2], c.distortion[3]));
   if (!camera.ok()) return camera.status().WithContext(what);
   return camera;
 }
@@ -58,8 +70,8 @@ Result<SE3d> FromNvPose(const nv_pose& p, const std::string& what) {
     if (!std::isfinite(x)) return InvalidArgumentError(what + " has a non-finite value");
   const double n = std::sqrt(p.qx * p.qx + p.qy * p.qy + p.qz * p.qz + p.qw * p.qw);
   if (std::abs(n - 1.0) > 1e-3)
-    return InvalidArgumentError(what + " quaternion is not unit length (norm " +
-                                std::to_string(n) + ")");
+    return InvalidArgumentError(what + " quaternion is not unit length (norm " + std::to_string(n) +
+                                ")");
   return SE3d(QuatFromXYZW(p.qx, p.qy, p.qz, p.qw), Vec3(p.tx, p.ty, p.tz));
 }
 

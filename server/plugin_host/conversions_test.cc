@@ -26,8 +26,8 @@ TEST(Conversions, CameraRoundTrip) {
 }
 
 TEST(Conversions, InvalidCamerasAreRejectedWithTheFieldName) {
-  const nv_camera ok = ToNvCamera(
-      *Camera::Create(64, 48, 50, 50, 32, 24, DistortionModel::kNone, Vec4::Zero()));
+  const nv_camera ok =
+      ToNvCamera(*Camera::Create(64, 48, 50, 50, 32, 24, DistortionModel::kNone, Vec4::Zero()));
   nv_camera c = ok;
   c.distortion_model = 5;
   Result<Camera> r = FromNvCamera(c, "render camera");

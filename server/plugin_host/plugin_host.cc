@@ -72,8 +72,10 @@ std::string Normalize(const std::string& dir) {
 
 const char* PluginKindName(PluginKind kind) {
   switch (kind) {
-    case PluginKind::kRenderer: return "renderer";
-    case PluginKind::kDescriptor: return "descriptor";
+    case PluginKind::kRenderer:
+      return "renderer";
+    case PluginKind::kDescriptor:
+      return "descriptor";
   }
   return "unknown";
 }
@@ -81,7 +83,8 @@ const char* PluginKindName(PluginKind kind) {
 Result<PluginKind> ParsePluginKind(const std::string& name) {
   if (name == "renderer") return PluginKind::kRenderer;
   if (name == "descriptor") return PluginKind::kDescriptor;
-  return InvalidArgumentError("unknown plugin kind '" + name + "' (expected renderer or descriptor)");
+  return InvalidArgumentError("unknown plugin kind '" + name +
+                              "' (expected renderer or descriptor)");
 }
 
 std::string PluginFileName(PluginKind kind, const std::string& name) {
@@ -132,8 +135,9 @@ Result<PluginHostOptions> PluginHostOptionsFromYaml(const YAML::Node& node,
           return InvalidArgumentError(path + " must be an integer");
         o.required_abi_minor = x;
       } else {
-        return InvalidArgumentError(path + ": unknown key (expected search_dirs, use_env_path, "
-                                           "use_default_dir, required_abi_minor)");
+        return InvalidArgumentError(path +
+                                    ": unknown key (expected search_dirs, use_env_path, "
+                                    "use_default_dir, required_abi_minor)");
       }
     }
   } catch (const YAML::Exception& e) {
@@ -226,8 +230,8 @@ Result<std::string> PluginHost::Find(PluginKind kind, const std::string& name) c
                        "] (set plugins.search_dirs or NERFVINS_PLUGIN_PATH)");
 }
 
-Result<std::shared_ptr<const PluginLibrary>> PluginHost::Load(PluginKind kind,
-                                                              const std::string& name_or_path) const {
+Result<std::shared_ptr<const PluginLibrary>> PluginHost::Load(
+    PluginKind kind, const std::string& name_or_path) const {
   if (!options_status_.ok()) return options_status_;
   if (name_or_path.find('/') != std::string::npos) {
     std::error_code ec;
@@ -260,8 +264,8 @@ Result<std::shared_ptr<const PluginLibrary>> PluginHost::LoadFile(
       const std::string other = "nerfvins_plugin_v" + std::to_string(major);
       if (dlsym(dl, other.c_str()) != nullptr)
         return FailedPreconditionError(what + " is incompatible: it exports " + other +
-                                       " (plugin ABI " + std::to_string(major) +
-                                       ".x), host ABI " + AbiString(NV_ABI_MAJOR, NV_ABI_MINOR));
+                                       " (plugin ABI " + std::to_string(major) + ".x), host ABI " +
+                                       AbiString(NV_ABI_MAJOR, NV_ABI_MINOR));
     }
     return UnimplementedError(what + " is not a NeRF-VINS plugin: it has no entry point '" +
                               NV_PLUGIN_ENTRY_V1 + "' (" + dl_msg + ")");
@@ -278,7 +282,8 @@ Result<std::shared_ptr<const PluginLibrary>> PluginHost::LoadFile(
     return InternalError(what + ": entry point " + NV_PLUGIN_ENTRY_V1 + " returned " +
                          std::to_string(rc));
 
-  if (s.abi_major != NV_ABI_MAJOR || s.abi_minor < static_cast<uint32_t>(options_.required_abi_minor))
+  if (s.abi_major != NV_ABI_MAJOR ||
+      s.abi_minor < static_cast<uint32_t>(options_.required_abi_minor))
     return FailedPreconditionError(
         what + " is incompatible: plugin ABI " + AbiString(s.abi_major, s.abi_minor) +
         ", host ABI " + AbiString(NV_ABI_MAJOR, NV_ABI_MINOR) + " (the host needs ABI major " +
@@ -320,7 +325,8 @@ Result<std::shared_ptr<const PluginLibrary>> PluginHost::LoadFile(
     const nv_renderer_vtable_v1* vt = s.renderer;
     if (vt == nullptr) return UnimplementedError(lib->Label() + ": the renderer vtable is NULL");
     if (s.descriptor != nullptr)
-      return InvalidArgumentError(lib->Label() + ": a renderer must leave the descriptor vtable NULL");
+      return InvalidArgumentError(lib->Label() +
+                                  ": a renderer must leave the descriptor vtable NULL");
     if (!vt->create) return missing("create");
     if (!vt->destroy) return missing("destroy");
     if (!vt->configure) return missing("configure");
@@ -333,7 +339,8 @@ Result<std::shared_ptr<const PluginLibrary>> PluginHost::LoadFile(
     const nv_descriptor_vtable_v1* vt = s.descriptor;
     if (vt == nullptr) return UnimplementedError(lib->Label() + ": the descriptor vtable is NULL");
     if (s.renderer != nullptr)
-      return InvalidArgumentError(lib->Label() + ": a descriptor must leave the renderer vtable NULL");
+      return InvalidArgumentError(lib->Label() +
+                                  ": a descriptor must leave the renderer vtable NULL");
     if (!vt->create) return missing("create");
     if (!vt->destroy) return missing("destroy");
     if (!vt->configure) return missing("configure");
@@ -381,16 +388,16 @@ PluginListing PluginHost::ListPlugins() const {
         files.push_back(f);
     }
     if (ec) {
-      listing.rejected.push_back({dir, UnavailableError("cannot list plugin directory '" + dir +
-                                                        "': " + ec.message())});
+      listing.rejected.push_back(
+          {dir, UnavailableError("cannot list plugin directory '" + dir + "': " + ec.message())});
       continue;
     }
     std::sort(files.begin(), files.end());
     for (const auto& f : files) {
       const std::string path = (fs::path(dir) / f).string();
       // libnerfvins_<kind>_<name>.so
-      const std::string stem = f.substr(std::strlen(kFilePrefix),
-                                        f.size() - std::strlen(kFilePrefix) - std::strlen(kFileSuffix));
+      const std::string stem = f.substr(
+          std::strlen(kFilePrefix), f.size() - std::strlen(kFilePrefix) - std::strlen(kFileSuffix));
       PluginKind kind;
       std::string name;
       if (stem.rfind("renderer_", 0) == 0) {
@@ -404,9 +411,9 @@ PluginListing PluginHost::ListPlugins() const {
       }
       const auto key = std::make_pair(static_cast<int>(kind), name);
       if (auto it = first_path.find(key); it != first_path.end()) {
-        listing.rejected.push_back(
-            {path, Status(StatusCode::kAlreadyExists, std::string(PluginKindName(kind)) + " plugin '" +
-                                                          name + "' is shadowed by " + it->second)});
+        listing.rejected.push_back({path, Status(StatusCode::kAlreadyExists,
+                                                 std::string(PluginKindName(kind)) + " plugin '" +
+                                                     name + "' is shadowed by " + it->second)});
         continue;
       }
       first_path[key] = path;

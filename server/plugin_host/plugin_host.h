@@ -97,12 +97,12 @@ Result<PluginHostOptions> ParsePluginHostOptions(const std::string& yaml_text,
 
 /// What a plugin says about itself (the entry point's struct) + where it is.
 struct PluginInfo {
-  std::string name;         ///< short name ("mesh", "orb")
+  std::string name;  ///< short name ("mesh", "orb")
   PluginKind kind = PluginKind::kRenderer;
-  std::string version;      ///< the plugin's own version, e.g. "1.0.0"
-  uint32_t abi_major = 0;   ///< the ABI the plugin was built against
+  std::string version;     ///< the plugin's own version, e.g. "1.0.0"
+  uint32_t abi_major = 0;  ///< the ABI the plugin was built against
   uint32_t abi_minor = 0;
-  std::string path;         ///< absolute path of the .so
+  std::string path;  ///< absolute path of the .so
   std::string description;
   bool has_build_map = false;  ///< renderer exports build_map
 };
@@ -149,8 +149,8 @@ struct BuildMapRequest {
 class PluginRenderer final : public Renderer {
  public:
   /// Creates an instance of `library` configured from `config_yaml`.
-  static Result<std::unique_ptr<PluginRenderer>> Create(std::shared_ptr<const PluginLibrary> library,
-                                                        const std::string& config_yaml = "");
+  static Result<std::unique_ptr<PluginRenderer>> Create(
+      std::shared_ptr<const PluginLibrary> library, const std::string& config_yaml = "");
   ~PluginRenderer() override;
   PluginRenderer(const PluginRenderer&) = delete;
   PluginRenderer& operator=(const PluginRenderer&) = delete;
@@ -211,8 +211,8 @@ struct RejectedPlugin {
 
 /// Result of PluginHost::ListPlugins.
 struct PluginListing {
-  std::vector<PluginInfo> plugins;      ///< loadable plugins, search-path order
-  std::vector<RejectedPlugin> rejected; ///< broken or shadowed plugin files
+  std::vector<PluginInfo> plugins;       ///< loadable plugins, search-path order
+  std::vector<RejectedPlugin> rejected;  ///< broken or shadowed plugin files
   std::vector<std::string> searched_dirs;
 };
 
@@ -262,8 +262,8 @@ class PluginHost {
 
 /// Convenience for one-off use (the simulator): a host with `options`, then
 /// CreateRenderer(name_or_path, config_yaml).
-Result<std::unique_ptr<PluginRenderer>> CreateRendererPlugin(
-    const std::string& name_or_path, const std::string& config_yaml = "",
-    const PluginHostOptions& options = {});
+Result<std::unique_ptr<PluginRenderer>> CreateRendererPlugin(const std::string& name_or_path,
+                                                             const std::string& config_yaml = "",
+                                                             const PluginHostOptions& options = {});
 
 }  // namespace nerfvins

@@ -32,7 +32,9 @@ PluginHostOptions BuildTree() {
   return o;
 }
 
-std::string PluginPath(const std::string& file) { return Normal(testkit::PluginDir() + "/" + file); }
+std::string PluginPath(const std::string& file) {
+  return Normal(testkit::PluginDir() + "/" + file);
+}
 
 bool Contains(const std::string& s, const std::string& part) {
   return s.find(part) != std::string::npos;
@@ -208,13 +210,15 @@ TEST(PluginHost, WrongKindAndWrongNameAreInvalidArgument) {
   Result<std::shared_ptr<const PluginLibrary>> r = host.Load(PluginKind::kRenderer, "wrongkind");
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.status().code(), StatusCode::kInvalidArgument);
-  EXPECT_TRUE(Contains(r.status().message(), "is a descriptor plugin ('wrongkind'), not a renderer"))
+  EXPECT_TRUE(
+      Contains(r.status().message(), "is a descriptor plugin ('wrongkind'), not a renderer"))
       << r.status().message();
 
   r = host.Load(PluginKind::kRenderer, "wrongname");
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.status().code(), StatusCode::kInvalidArgument);
-  EXPECT_TRUE(Contains(r.status().message(), "reports the renderer name 'other'")) << r.status().message();
+  EXPECT_TRUE(Contains(r.status().message(), "reports the renderer name 'other'"))
+      << r.status().message();
   EXPECT_TRUE(Contains(r.status().message(), "expected libnerfvins_renderer_other.so"));
 }
 
@@ -223,7 +227,8 @@ TEST(PluginHost, MissingVtableFunctionIsUnimplemented) {
   Result<std::shared_ptr<const PluginLibrary>> r = host.Load(PluginKind::kRenderer, "missingfn");
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.status().code(), StatusCode::kUnimplemented);
-  EXPECT_TRUE(Contains(r.status().message(), "renderer plugin 'missingfn'")) << r.status().message();
+  EXPECT_TRUE(Contains(r.status().message(), "renderer plugin 'missingfn'"))
+      << r.status().message();
   EXPECT_TRUE(Contains(r.status().message(), "required vtable function 'render' is NULL"));
 }
 
@@ -234,7 +239,8 @@ TEST(PluginHost, CreateFailureCarriesThePluginsCodeAndMessage) {
   EXPECT_EQ(r.status().code(), StatusCode::kResourceExhausted);
   const std::string& m = r.status().message();
   EXPECT_TRUE(Contains(m, "renderer plugin 'failcreate'")) << m;
-  EXPECT_TRUE(Contains(m, "create failed: failcreate: simulated failure: cannot reserve 12 GiB")) << m;
+  EXPECT_TRUE(Contains(m, "create failed: failcreate: simulated failure: cannot reserve 12 GiB"))
+      << m;
 }
 
 TEST(PluginHost, InvalidOptions) {
@@ -311,7 +317,8 @@ TEST(PluginHost, ListPluginsReportsGoodAndBrokenPlugins) {
   EXPECT_NE(find("failcreate"), nullptr);  // loads fine; only create fails
 
   std::map<std::string, StatusCode> rejected;
-  for (const auto& r : listing.rejected) rejected[fs::path(r.path).filename().string()] = r.status.code();
+  for (const auto& r : listing.rejected)
+    rejected[fs::path(r.path).filename().string()] = r.status.code();
   EXPECT_EQ(rejected["libnerfvins_renderer_abi99.so"], StatusCode::kFailedPrecondition);
   EXPECT_EQ(rejected["libnerfvins_renderer_futureabi.so"], StatusCode::kFailedPrecondition);
   EXPECT_EQ(rejected["libnerfvins_renderer_nosymbol.so"], StatusCode::kUnimplemented);
@@ -354,13 +361,15 @@ TEST(PluginHost, RendererAdapterCopiesOutputsAndKeepsTheLibraryAlive) {
   Result<RenderedView> bad = renderer->Render(T, Camera());
   ASSERT_FALSE(bad.ok());
   EXPECT_EQ(bad.status().code(), StatusCode::kInvalidArgument);
-  EXPECT_TRUE(Contains(bad.status().message(), "renderer plugin 'stub' (" + path + "): render: camera.width"))
+  EXPECT_TRUE(Contains(bad.status().message(),
+                       "renderer plugin 'stub' (" + path + "): render: camera.width"))
       << bad.status().message();
 }
 
 TEST(PluginHost, DescriptorAdapter) {
   PluginHost host(BuildTree());
-  Result<std::unique_ptr<PluginDescriptorExtractor>> d = host.CreateDescriptor("testgrid", "step: 8");
+  Result<std::unique_ptr<PluginDescriptorExtractor>> d =
+      host.CreateDescriptor("testgrid", "step: 8");
   ASSERT_TRUE(d.ok()) << d.status().ToString();
   EXPECT_EQ((*d)->name(), "testgrid");
   cv::Mat img(96, 128, CV_8UC1);
@@ -425,7 +434,8 @@ TEST(PluginHost, BuildMapForwardsProgressAndCancellation) {
   Result<std::string> cancelled = host.BuildMap("stub", req);
   ASSERT_FALSE(cancelled.ok());
   EXPECT_EQ(cancelled.status().code(), StatusCode::kCancelled);
-  EXPECT_TRUE(Contains(cancelled.status().message(), "stub step 2/4")) << cancelled.status().message();
+  EXPECT_TRUE(Contains(cancelled.status().message(), "stub step 2/4"))
+      << cancelled.status().message();
 
   req.progress = [](double, const std::string&) -> bool { throw std::runtime_error("boom"); };
   Result<std::string> threw = host.BuildMap("stub", req);
@@ -458,7 +468,8 @@ TEST(PluginHost, ConvenienceCreateRendererPlugin) {
 
 TEST(PluginContractKit, DescriptorContractPassesOnTestgrid) {
   testkit::DescriptorContractOptions o;
-  testkit::ExpectDescriptorContract(PluginPath("libnerfvins_descriptor_testgrid.so"), "testgrid", o);
+  testkit::ExpectDescriptorContract(PluginPath("libnerfvins_descriptor_testgrid.so"), "testgrid",
+                                    o);
 }
 
 TEST(PluginContractKit, CatchesARendererThatAcceptsInvalidConfig) {
@@ -474,7 +485,8 @@ TEST(PluginContractKit, CatchesARendererThatAcceptsInvalidConfig) {
   }
   bool found = false;
   for (int i = 0; i < failures.size(); ++i)
-    if (Contains(failures.GetTestPartResult(i).message(), "create must reject the config")) found = true;
+    if (Contains(failures.GetTestPartResult(i).message(), "create must reject the config"))
+      found = true;
   EXPECT_TRUE(found) << "the contract kit did not flag the stub's lax create()";
 }
 

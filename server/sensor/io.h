@@ -53,14 +53,15 @@ Result<ImuNoise> ReadKalibrImu(const std::string& path);
 /// Writes a Kalibr camchain YAML (raw Kalibr layout) for one camera.
 Status WriteKalibrCamchain(const std::string& path, const CameraCalibration& calib);
 /// Writes a Kalibr IMU YAML.
-Status WriteKalibrImu(const std::string& path, const ImuNoise& noise, const std::string& topic = "/imu0");
+Status WriteKalibrImu(const std::string& path, const ImuNoise& noise,
+                      const std::string& topic = "/imu0");
 
 // ---- EuRoC / ASL ----------------------------------------------------------
 
 struct AslDataset {
-  std::string root;                       ///< the folder that holds mav0/
-  std::vector<ImuSample> imu;             ///< mav0/imu0/data.csv, sorted by time
-  std::vector<ImageRecord> cam0;          ///< mav0/cam0/data.csv, sorted by time
+  std::string root;                           ///< the folder that holds mav0/
+  std::vector<ImuSample> imu;                 ///< mav0/imu0/data.csv, sorted by time
+  std::vector<ImageRecord> cam0;              ///< mav0/cam0/data.csv, sorted by time
   std::vector<GroundTruthState> groundtruth;  ///< may be empty
 };
 

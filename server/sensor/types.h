@@ -24,11 +24,11 @@ struct ImuSample {
 
 /// Continuous-time IMU noise model (Kalibr conventions).
 struct ImuNoise {
-  double gyro_noise_density = 0.0;    ///< rad/s/sqrt(Hz)
-  double gyro_random_walk = 0.0;      ///< rad/s^2/sqrt(Hz)
-  double accel_noise_density = 0.0;   ///< m/s^2/sqrt(Hz)
-  double accel_random_walk = 0.0;     ///< m/s^3/sqrt(Hz)
-  double rate_hz = 0.0;               ///< nominal sample rate
+  double gyro_noise_density = 0.0;   ///< rad/s/sqrt(Hz)
+  double gyro_random_walk = 0.0;     ///< rad/s^2/sqrt(Hz)
+  double accel_noise_density = 0.0;  ///< m/s^2/sqrt(Hz)
+  double accel_random_walk = 0.0;    ///< m/s^3/sqrt(Hz)
+  double rate_hz = 0.0;              ///< nominal sample rate
 };
 
 /// A monocular camera rigidly attached to the IMU.
@@ -51,7 +51,8 @@ struct GroundTruthState {
 /// The ground-truth IMU pose at t_ns, interpolated between the bracketing
 /// states (slerp + lerp, geometry Interpolate); nullopt outside the
 /// ground truth's time range. `gt` sorted by time.
-inline std::optional<SE3d> GroundTruthPoseAt(const std::vector<GroundTruthState>& gt, int64_t t_ns) {
+inline std::optional<SE3d> GroundTruthPoseAt(const std::vector<GroundTruthState>& gt,
+                                             int64_t t_ns) {
   if (gt.empty() || t_ns < gt.front().t_ns || t_ns > gt.back().t_ns) return std::nullopt;
   auto it = std::lower_bound(gt.begin(), gt.end(), t_ns,
                              [](const GroundTruthState& g, int64_t t) { return g.t_ns < t; });

@@ -34,7 +34,8 @@ Result<std::unique_ptr<SessionPipeline>> SessionPipeline::Create(PipelineConfig 
   if (config.map) {
     MapSessionContext& ctx = *config.map;
     T_map_world = ctx.T_map_world;
-    Status s = (*loc)->EnableMap(std::move(ctx.renderer), std::move(ctx.descriptor), ctx.T_map_world);
+    Status s =
+        (*loc)->EnableMap(std::move(ctx.renderer), std::move(ctx.descriptor), ctx.T_map_world);
     if (!s.ok()) return s.WithContext("map '" + ctx.map.id + "'");
   }
   return std::unique_ptr<SessionPipeline>(new SessionPipeline(std::move(*loc), T_map_world));

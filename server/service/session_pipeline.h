@@ -28,9 +28,9 @@
 #include <string>
 
 #include "server/estimator/estimator.h"
-#include "server/estimator/localizer.h"
 #include "server/estimator/interfaces/descriptor.h"
 #include "server/estimator/interfaces/renderer.h"
+#include "server/estimator/localizer.h"
 #include "server/estimator/options.h"
 #include "server/geometry/lie.h"
 #include "server/sensor/types.h"

@@ -96,7 +96,7 @@ inline Status UnauthenticatedError(std::string msg) {
 template <typename T>
 class [[nodiscard]] Result {
  public:
-  Result(T value) : value_(std::move(value)) {}  // NOLINT: implicit by design
+  Result(T value) : value_(std::move(value)) {}         // NOLINT: implicit by design
   Result(Status status) : status_(std::move(status)) {  // NOLINT: implicit by design
     if (status_.ok()) status_ = InternalError("Result constructed from an OK status");
   }
@@ -120,10 +120,10 @@ class [[nodiscard]] Result {
 }  // namespace nerfvins
 
 /// Propagate a non-OK Status from an expression.
-#define NV_RETURN_IF_ERROR(expr)                  \
-  do {                                            \
-    ::nerfvins::Status _nv_status = (expr);       \
-    if (!_nv_status.ok()) return _nv_status;      \
+#define NV_RETURN_IF_ERROR(expr)             \
+  do {                                       \
+    ::nerfvins::Status _nv_status = (expr);  \
+    if (!_nv_status.ok()) return _nv_status; \
   } while (0)
 
 #define NV_CONCAT_INNER_(a, b) a##b

@@ -44,8 +44,8 @@ Result<YAML::Node> YamlReader::ParseString(const std::string& text, const std::s
   try {
     return YAML::Load(text);
   } catch (const YAML::Exception& e) {
-    return InvalidArgumentError(origin + ":" + std::to_string(e.mark.line + 1) + ": YAML parse error: " +
-                                e.msg);
+    return InvalidArgumentError(origin + ":" + std::to_string(e.mark.line + 1) +
+                                ": YAML parse error: " + e.msg);
   }
 }
 
@@ -119,7 +119,8 @@ Status YamlReader::Get(const std::string& key, double* out) {
   } catch (const YAML::Exception&) {
     return TypeError(key, "a number");
   }
-  if (!std::isfinite(v)) return InvalidArgumentError(KeyPath(key) + ": must be finite, found " + NodeText(n));
+  if (!std::isfinite(v))
+    return InvalidArgumentError(KeyPath(key) + ": must be finite, found " + NodeText(n));
   *out = v;
   return Status::Ok();
 }
@@ -139,8 +140,8 @@ Status YamlReader::Get(const std::string& key, std::vector<double>* out) {
     try {
       v.push_back(n[i].as<double>());
     } catch (const YAML::Exception&) {
-      return InvalidArgumentError(KeyPath(key) + "[" + std::to_string(i) + "]: expected a number, found " +
-                                  NodeText(n[i]));
+      return InvalidArgumentError(KeyPath(key) + "[" + std::to_string(i) +
+                                  "]: expected a number, found " + NodeText(n[i]));
     }
     if (!std::isfinite(v.back()))
       return InvalidArgumentError(KeyPath(key) + "[" + std::to_string(i) + "]: must be finite");
@@ -155,8 +156,8 @@ Status YamlReader::Get(const std::string& key, std::vector<std::string>* out) {
   std::vector<std::string> v;
   for (size_t i = 0; i < n.size(); ++i) {
     if (!n[i].IsScalar())
-      return InvalidArgumentError(KeyPath(key) + "[" + std::to_string(i) + "]: expected a string, found " +
-                                  NodeText(n[i]));
+      return InvalidArgumentError(KeyPath(key) + "[" + std::to_string(i) +
+                                  "]: expected a string, found " + NodeText(n[i]));
     v.push_back(n[i].Scalar());
   }
   *out = std::move(v);
@@ -171,12 +172,12 @@ Status YamlReader::GetMatrix(const std::string& key, int rows, int cols, Eigen::
   try {
     if (nested) {
       if (static_cast<int>(n.size()) != rows)
-        return InvalidArgumentError(KeyPath(key) + ": expected " + std::to_string(rows) + " rows, found " +
-                                    std::to_string(n.size()));
+        return InvalidArgumentError(KeyPath(key) + ": expected " + std::to_string(rows) +
+                                    " rows, found " + std::to_string(n.size()));
       for (size_t r = 0; r < n.size(); ++r) {
         if (!n[r].IsSequence() || static_cast<int>(n[r].size()) != cols)
-          return InvalidArgumentError(KeyPath(key) + "[" + std::to_string(r) + "]: expected a row of " +
-                                      std::to_string(cols) + " numbers");
+          return InvalidArgumentError(KeyPath(key) + "[" + std::to_string(r) +
+                                      "]: expected a row of " + std::to_string(cols) + " numbers");
         for (size_t c = 0; c < n[r].size(); ++c) flat.push_back(n[r][c].as<double>());
       }
     } else {
@@ -214,7 +215,8 @@ Status YamlReader::Child(const std::string& key, YamlReader* child) {
 
 YAML::Node YamlReader::Raw(const std::string& key) {
   asked_.insert(key);
-  if (!valid_ || !node_.IsMap() || !node_[key].IsDefined()) return YAML::Node(YAML::NodeType::Undefined);
+  if (!valid_ || !node_.IsMap() || !node_[key].IsDefined())
+    return YAML::Node(YAML::NodeType::Undefined);
   used_.insert(key);
   return node_[key];
 }

@@ -71,7 +71,8 @@ TEST(YamlReader, ParseErrorsNameOriginAndLine) {
 }
 
 TEST(YamlReader, Matrix) {
-  auto root = YamlReader::ParseString("T: [[1,0,0,1],[0,1,0,2],[0,0,1,3],[0,0,0,1]]\nbad: [1,2,3]\n", "<t>");
+  auto root = YamlReader::ParseString(
+      "T: [[1,0,0,1],[0,1,0,2],[0,0,1,3],[0,0,0,1]]\nbad: [1,2,3]\n", "<t>");
   ASSERT_TRUE(root.ok());
   YamlReader r(*root, "");
   Eigen::MatrixXd T;

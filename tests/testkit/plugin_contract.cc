@@ -50,8 +50,8 @@ bool Fill(const Library& lib, nv_plugin_v1* info) {
 void ExpectMessage(const char* msg, bool after_failure, const std::string& context) {
   EXPECT_NE(msg, nullptr) << "contract: last_error returned NULL (" << context << ")";
   if (msg != nullptr && after_failure) {
-    EXPECT_GT(std::strlen(msg), 0u) << "contract: a failure left an empty message (" << context
-                                    << ")";
+    EXPECT_GT(std::strlen(msg), 0u)
+        << "contract: a failure left an empty message (" << context << ")";
   }
 }
 

@@ -55,7 +55,8 @@ std::string MakeTempDir(const std::string& tag) {
   fs::remove_all(dir, ec);
   fs::create_directories(dir);
   std::lock_guard<std::mutex> lock(Temps().mu);
-  if (Temps().dirs.empty() || Temps().dirs.front() != base) Temps().dirs.insert(Temps().dirs.begin(), base);
+  if (Temps().dirs.empty() || Temps().dirs.front() != base)
+    Temps().dirs.insert(Temps().dirs.begin(), base);
   return dir.string();
 }
 
@@ -76,17 +77,20 @@ Eigen::MatrixXd NumericalJacobian(const std::function<Eigen::VectorXd(const Eige
                                       const Eigen::MatrixXd& a, const Eigen::MatrixXd& b,
                                       double tol) {
   if (a.rows() != b.rows() || a.cols() != b.cols()) {
-    return ::testing::AssertionFailure() << a_expr << " is " << a.rows() << "x" << a.cols()
-                                         << " but " << b_expr << " is " << b.rows() << "x"
-                                         << b.cols();
+    return ::testing::AssertionFailure()
+           << a_expr << " is " << a.rows() << "x" << a.cols() << " but " << b_expr << " is "
+           << b.rows() << "x" << b.cols();
   }
   const double err = (a - b).cwiseAbs().maxCoeff();
   if (err <= tol && a.allFinite() && b.allFinite()) return ::testing::AssertionSuccess();
   Eigen::IOFormat fmt(6, 0, ", ", "\n", "  [", "]");
   return ::testing::AssertionFailure()
          << "max |" << a_expr << " - " << b_expr << "| = " << err << " > " << tol << "\n"
-         << a_expr << " =\n" << a.format(fmt) << "\n" << b_expr << " =\n" << b.format(fmt)
-         << "\ndifference =\n" << (a - b).format(fmt);
+         << a_expr << " =\n"
+         << a.format(fmt) << "\n"
+         << b_expr << " =\n"
+         << b.format(fmt) << "\ndifference =\n"
+         << (a - b).format(fmt);
 }
 
 }  // namespace nerfvins::testkit

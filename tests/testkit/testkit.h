@@ -42,10 +42,10 @@ Eigen::MatrixXd NumericalJacobian(const std::function<Eigen::VectorXd(const Eige
 
 /// Skips the test loudly when a file or folder of ../shared is missing. Binds
 /// `var` to the absolute path otherwise.
-#define NV_REQUIRE_SHARED(var, rel)                                                    \
-  const std::string var = ::nerfvins::testkit::SharedPath(rel);                        \
-  if (var.empty()) {                                                                   \
-    GTEST_SKIP() << "SKIPPED: shared test data '" << (rel) << "' not found under "     \
-                 << ::nerfvins::testkit::SharedDir()                                   \
-                 << " (set NERFVINS_SHARED_DIR to the shared/ folder)";                \
+#define NV_REQUIRE_SHARED(var, rel)                                                \
+  const std::string var = ::nerfvins::testkit::SharedPath(rel);                    \
+  if (var.empty()) {                                                               \
+    GTEST_SKIP() << "SKIPPED: shared test data '" << (rel) << "' not found under " \
+                 << ::nerfvins::testkit::SharedDir()                               \
+                 << " (set NERFVINS_SHARED_DIR to the shared/ folder)";            \
   }

@@ -28,10 +28,14 @@ Status HealthProbeOptions::Validate() const {
 
 const char* ServingStatusName(ServingStatus status) {
   switch (status) {
-    case ServingStatus::kUnknown: return "UNKNOWN";
-    case ServingStatus::kServing: return "SERVING";
-    case ServingStatus::kNotServing: return "NOT_SERVING";
-    case ServingStatus::kServiceUnknown: return "SERVICE_UNKNOWN";
+    case ServingStatus::kUnknown:
+      return "UNKNOWN";
+    case ServingStatus::kServing:
+      return "SERVING";
+    case ServingStatus::kNotServing:
+      return "NOT_SERVING";
+    case ServingStatus::kServiceUnknown:
+      return "SERVICE_UNKNOWN";
   }
   return "UNKNOWN";
 }
@@ -74,8 +78,9 @@ Result<HealthProbeResult> RunHealthProbe(const HealthProbeOptions& options) {
   const auto t0 = std::chrono::steady_clock::now();
   grpc::ClientContext context;
   // gRPC deadlines are on the system clock.
-  context.set_deadline(std::chrono::system_clock::now() +
-                       std::chrono::microseconds(static_cast<int64_t>(std::llround(options.timeout_s * 1e6))));
+  context.set_deadline(
+      std::chrono::system_clock::now() +
+      std::chrono::microseconds(static_cast<int64_t>(std::llround(options.timeout_s * 1e6))));
   context.set_wait_for_ready(options.wait_for_ready);
   hv1::HealthCheckRequest request;
   request.set_service(options.service);
@@ -92,12 +97,18 @@ Result<HealthProbeResult> RunHealthProbe(const HealthProbeOptions& options) {
     return Status(static_cast<StatusCode>(static_cast<int>(s.error_code())), os.str());
   }
   switch (response.status()) {
-    case hv1::HealthCheckResponse::SERVING: result.status = ServingStatus::kServing; break;
-    case hv1::HealthCheckResponse::NOT_SERVING: result.status = ServingStatus::kNotServing; break;
+    case hv1::HealthCheckResponse::SERVING:
+      result.status = ServingStatus::kServing;
+      break;
+    case hv1::HealthCheckResponse::NOT_SERVING:
+      result.status = ServingStatus::kNotServing;
+      break;
     case hv1::HealthCheckResponse::SERVICE_UNKNOWN:
       result.status = ServingStatus::kServiceUnknown;
       break;
-    default: result.status = ServingStatus::kUnknown; break;
+    default:
+      result.status = ServingStatus::kUnknown;
+      break;
   }
   return result;
 }

@@ -2,14 +2,14 @@
 // gRPC servers with the default health service (what nerfvins-server uses).
 #include "tools/health_probe/health_probe.h"
 
-#include <grpcpp/grpcpp.h>
 #include <grpcpp/generic/async_generic_service.h>
+#include <grpcpp/grpcpp.h>
 #include <grpcpp/health_check_service_interface.h>
 #include <gtest/gtest.h>
-#include <cstdio>
-#include <sstream>
-#include <fstream>
 #include <sys/wait.h>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
 
 #include <cstdlib>
 #include <memory>
@@ -19,7 +19,6 @@
 
 namespace nerfvins::health_probe {
 namespace {
-
 
 // Answers every method no other service handles with UNIMPLEMENTED (what a
 // server does for an unknown method); it also gives the server the callback
@@ -185,7 +184,8 @@ TEST(HealthProbeTest, MissingCaFileIsNotFound) {
 /// sanitizer's report: TSan exits 66) its output is printed for diagnosis.
 int RunProbe(const std::string& args) {
   const std::string log = nerfvins::testkit::MakeTempDir("probe") + "/probe.log";
-  const std::string cmd = std::string(NERFVINS_HEALTH_PROBE_EXE) + " " + args + " >'" + log + "' 2>&1";
+  const std::string cmd =
+      std::string(NERFVINS_HEALTH_PROBE_EXE) + " " + args + " >'" + log + "' 2>&1";
   const int rc = std::system(cmd.c_str());
   const int code = WIFEXITED(rc) ? WEXITSTATUS(rc) : -1;
   if (code != 0 && code != 1) {

@@ -16,18 +16,21 @@ int main(int argc, char** argv) {
       "to <dataset>/kalibr_imucam_chain.yaml and <dataset>/kalibr_imu_chain.yaml (what "
       "nerfvins-sim writes).",
       "nerfvins-run");
-  app.add_option("--dataset", options.dataset_dir, "ASL dataset folder (holding mav0/)")->required();
+  app.add_option("--dataset", options.dataset_dir, "ASL dataset folder (holding mav0/)")
+      ->required();
   app.add_option("--calib", options.calib_path, "Kalibr camchain YAML (cam0)");
   app.add_option("--imu-calib", options.imu_calib_path, "Kalibr IMU YAML (imu0)");
   app.add_option("--config", options.config_path,
                  "estimator options YAML, e.g. config/estimator/ar_table.yaml (default: built-in "
                  "defaults)");
-  app.add_option("--init", init, "initialization: static (IMU still/jerk detector) or gt (first "
-                                 "ground-truth state)")
+  app.add_option("--init", init,
+                 "initialization: static (IMU still/jerk detector) or gt (first "
+                 "ground-truth state)")
       ->capture_default_str();
   app.add_option("--out", options.out_path, "output TUM trajectory")->required();
   app.add_option("--timing-json", options.timing_json_path, "write per-stage timings as JSON");
-  app.add_option("--start", options.start_s, "skip the first seconds of images")->capture_default_str();
+  app.add_option("--start", options.start_s, "skip the first seconds of images")
+      ->capture_default_str();
   app.add_option("--duration", options.duration_s, "process this many seconds (<= 0: all)")
       ->capture_default_str();
   app.add_option("--threads", options.threads,
@@ -36,11 +39,13 @@ int main(int argc, char** argv) {
   app.add_option("--map", options.map_dir,
                  "prior map folder (nerfvins-map build): turns on the NeRF-VINS map update (render "
                  "beside the camera, match, fuse); its options are the preset's `map:` section");
-  app.add_option("--renderer", options.renderer, "renderer plugin name or .so path (default: the map's)");
+  app.add_option("--renderer", options.renderer,
+                 "renderer plugin name or .so path (default: the map's)");
   app.add_option("--renderer-config", options.renderer_config_path, "renderer options YAML file");
-  app.add_option("--descriptor", options.descriptor,
-                 "descriptor plugin: orb, akaze, brisk, kaze, sift, xfeat or a .so path (default: the "
-                 "preset's map.descriptor, else orb)");
+  app.add_option(
+      "--descriptor", options.descriptor,
+      "descriptor plugin: orb, akaze, brisk, kaze, sift, xfeat or a .so path (default: the "
+      "preset's map.descriptor, else orb)");
   app.add_option("--plugin-dir", options.plugin_dirs,
                  "extra plugin directory, searched first (repeatable)");
   app.add_option("--map-alignment", options.map_alignment,
@@ -77,7 +82,8 @@ int main(int argc, char** argv) {
   options.init = *mode;
   if (map_mode == "sync") options.map_synchronous = 1;
   if (map_mode == "async") options.map_synchronous = 0;
-  if (init_offset.size() == 3) options.init_position_offset_m = Vec3(init_offset[0], init_offset[1], init_offset[2]);
+  if (init_offset.size() == 3)
+    options.init_position_offset_m = Vec3(init_offset[0], init_offset[1], init_offset[2]);
   Result<run::RunSummary> summary = run::RunEstimator(options, std::cerr);
   if (!summary.ok()) {
     std::cerr << "nerfvins-run: error: " << summary.status().message() << "\n";

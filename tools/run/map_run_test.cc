@@ -75,7 +75,8 @@ const World& TheWorld() {
     };
     w.data = w.dir + "/seg";
     w.data_biased = w.dir + "/seg_biased";
-    for (auto [out, biased] : {std::make_pair(w.data, false), std::make_pair(w.data_biased, true)}) {
+    for (auto [out, biased] :
+         {std::make_pair(w.data, false), std::make_pair(w.data_biased, true)}) {
       const Status s = simulate(out, biased);
       if (!s.ok()) {
         w.skip = "simulation failed: " + s.ToString();
@@ -131,15 +132,16 @@ Outcome RunAndEvaluate(const RunOptions& ro) {
   auto report = eval::EvaluateTrajectories(*est, *gt, eo);
   EXPECT_TRUE(report.ok()) << report.status().ToString();
   if (!report.ok()) return {};
-  std::printf("%s: ATE %.2f cm / %.3f deg (max %.2f cm), map applied %lld/%lld, inliers/update %.1f\n",
-              fs::path(ro.out_path).stem().c_str(), report->ate_trans_cm.rmse, report->ate_rot_deg.rmse,
-              report->ate_trans_cm.max, static_cast<long long>(run->map_applied),
-              static_cast<long long>(run->map_submitted), run->mean_inliers_per_update);
+  std::printf(
+      "%s: ATE %.2f cm / %.3f deg (max %.2f cm), map applied %lld/%lld, inliers/update %.1f\n",
+      fs::path(ro.out_path).stem().c_str(), report->ate_trans_cm.rmse, report->ate_rot_deg.rmse,
+      report->ate_trans_cm.max, static_cast<long long>(run->map_applied),
+      static_cast<long long>(run->map_submitted), run->mean_inliers_per_update);
   return {*run, *report};
 }
 
-#define NV_REQUIRE_WORLD()                                      \
-  const World& w = TheWorld();                                  \
+#define NV_REQUIRE_WORLD()                                     \
+  const World& w = TheWorld();                                 \
   if (w.skip.rfind("SKIPPED", 0) == 0) GTEST_SKIP() << w.skip; \
   ASSERT_TRUE(w.skip.empty()) << w.skip
 
@@ -186,7 +188,8 @@ TEST(MapRunTest, RecoversFromA20cmInitialPositionError) {
   const double t0 = m.report.t_s.front();
   double worst_after_2s = 0;
   for (size_t i = 0; i < m.report.t_s.size(); ++i) {
-    if (m.report.t_s[i] - t0 >= 2.0) worst_after_2s = std::max(worst_after_2s, m.report.trans_err_cm[i]);
+    if (m.report.t_s[i] - t0 >= 2.0)
+      worst_after_2s = std::max(worst_after_2s, m.report.trans_err_cm[i]);
   }
   EXPECT_LT(worst_after_2s, 2.0);
 }

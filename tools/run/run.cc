@@ -40,13 +40,17 @@ Status RunOptions::Validate() const {
     return InvalidArgumentError("run: --start must be >= 0");
   if (!std::isfinite(duration_s)) return InvalidArgumentError("run: --duration must be finite");
   if (progress_every < 0) return InvalidArgumentError("run: progress_every must be >= 0");
-  if (threads < 1) return InvalidArgumentError("run: --threads must be >= 1, got " + std::to_string(threads));
-  if (map_dir.empty() && (!renderer.empty() || !renderer_config_path.empty() || !descriptor.empty())) {
+  if (threads < 1)
+    return InvalidArgumentError("run: --threads must be >= 1, got " + std::to_string(threads));
+  if (map_dir.empty() &&
+      (!renderer.empty() || !renderer_config_path.empty() || !descriptor.empty())) {
     return InvalidArgumentError("run: --renderer, --renderer-config and --descriptor need --map");
   }
-  if (map_synchronous < -1 || map_synchronous > 1) return InvalidArgumentError("run: map_synchronous must be -1, 0 or 1");
+  if (map_synchronous < -1 || map_synchronous > 1)
+    return InvalidArgumentError("run: map_synchronous must be -1, 0 or 1");
   if (map_alignment.empty()) return InvalidArgumentError("run: --map-alignment is empty");
-  if (!init_position_offset_m.allFinite()) return InvalidArgumentError("run: the initial position offset is not finite");
+  if (!init_position_offset_m.allFinite())
+    return InvalidArgumentError("run: the initial position offset is not finite");
   if (!(init_position_sigma_m >= 0) || !std::isfinite(init_position_sigma_m))
     return InvalidArgumentError("run: the initial position sigma must be >= 0");
   if (init != InitMode::kGroundTruth &&
@@ -87,23 +91,23 @@ std::string RunSummary::BriefReport() const {
       auto it = table->find(k);
       if (it == table->end()) continue;
       os << "  " << std::left << std::setw(18) << k << std::right << std::setw(8)
-         << it->second.median << std::setw(10) << it->second.p95 << std::setw(10)
-         << it->second.mean << std::setw(10) << it->second.max << "\n";
+         << it->second.median << std::setw(10) << it->second.p95 << std::setw(10) << it->second.mean
+         << std::setw(10) << it->second.max << "\n";
     }
   }
   if (map_enabled) {
-    os << "map updates (" << renderer_name << " + " << descriptor_name << "): submitted " << map_submitted
-       << ", applied " << map_applied << " (" << map_rate_hz << " Hz), dropped " << map_dropped
-       << ", failed " << map_failed << ", skipped " << map_skipped << ", stale " << map_stale
-       << "\n  per update: matches " << mean_matches_per_update << ", inliers "
+    os << "map updates (" << renderer_name << " + " << descriptor_name << "): submitted "
+       << map_submitted << ", applied " << map_applied << " (" << map_rate_hz << " Hz), dropped "
+       << map_dropped << ", failed " << map_failed << ", skipped " << map_skipped << ", stale "
+       << map_stale << "\n  per update: matches " << mean_matches_per_update << ", inliers "
        << mean_inliers_per_update << "\n";
     os << "map job wall ms    median ms    p95 ms   mean ms    max ms\n";
     for (const char* k : {"render", "upsample", "describe", "match", "job", "map_update"}) {
       auto it = map_stages.find(k);
       if (it == map_stages.end()) continue;
-      os << "  " << std::left << std::setw(18) << k << std::right << std::setw(8) << it->second.median
-         << std::setw(10) << it->second.p95 << std::setw(10) << it->second.mean << std::setw(10)
-         << it->second.max << "\n";
+      os << "  " << std::left << std::setw(18) << k << std::right << std::setw(8)
+         << it->second.median << std::setw(10) << it->second.p95 << std::setw(10) << it->second.mean
+         << std::setw(10) << it->second.max << "\n";
     }
   }
   os << "wall time " << seconds_total << " s\n";
@@ -131,10 +135,12 @@ Status WriteTimingJson(const std::string& path, const RunSummary& s) {
   j["mean_msckf_used"] = s.mean_msckf_used;
   j["mean_slam"] = s.mean_slam;
   for (const auto& [k, v] : s.stages_wall) {
-    j["stages_ms"]["wall"][k] = {{"median", v.median}, {"p95", v.p95}, {"mean", v.mean}, {"max", v.max}};
+    j["stages_ms"]["wall"][k] = {
+        {"median", v.median}, {"p95", v.p95}, {"mean", v.mean}, {"max", v.max}};
   }
   for (const auto& [k, v] : s.stages_cpu) {
-    j["stages_ms"]["cpu"][k] = {{"median", v.median}, {"p95", v.p95}, {"mean", v.mean}, {"max", v.max}};
+    j["stages_ms"]["cpu"][k] = {
+        {"median", v.median}, {"p95", v.p95}, {"mean", v.mean}, {"max", v.max}};
   }
   if (s.map_enabled) {
     nlohmann::json m;
@@ -170,15 +176,18 @@ Result<Sim3d> ParseMapAlignment(const std::string& text) {
   double x;
   while (in >> x) v.push_back(x);
   if (!in.eof() || (v.size() != 7 && v.size() != 8)) {
-    return InvalidArgumentError("--map-alignment: expected auto | identity | gt-first | \"x y z qx qy qz qw [s]\", got '" +
-                                text + "'");
+    return InvalidArgumentError(
+        "--map-alignment: expected auto | identity | gt-first | \"x y z qx qy qz qw [s]\", got '" +
+        text + "'");
   }
   for (double e : v) {
-    if (!std::isfinite(e)) return InvalidArgumentError("--map-alignment: non-finite value in '" + text + "'");
+    if (!std::isfinite(e))
+      return InvalidArgumentError("--map-alignment: non-finite value in '" + text + "'");
   }
   const Quat q(v[6], v[3], v[4], v[5]);
   if (std::abs(q.norm() - 1.0) > 1e-3) {
-    return InvalidArgumentError("--map-alignment: the quaternion is not unit (norm " + std::to_string(q.norm()) + ")");
+    return InvalidArgumentError("--map-alignment: the quaternion is not unit (norm " +
+                                std::to_string(q.norm()) + ")");
   }
   const double scale = v.size() == 8 ? v[7] : 1.0;
   if (!(scale > 0)) return InvalidArgumentError("--map-alignment: the scale must be > 0");
@@ -194,7 +203,8 @@ struct MapPlugins {
   std::string renderer_name, descriptor_name;
 };
 
-Result<MapPlugins> LoadMapPlugins(const RunOptions& options, const estimator::MapUpdaterOptions& map) {
+Result<MapPlugins> LoadMapPlugins(const RunOptions& options,
+                                  const estimator::MapUpdaterOptions& map) {
   const fs::path map_yaml = fs::path(options.map_dir) / "map.yaml";
   NV_ASSIGN_OR_RETURN(nerfvins::map::MapYaml meta, nerfvins::map::ReadMapYaml(map_yaml.string()));
   PluginHostOptions host_options;
@@ -205,18 +215,25 @@ Result<MapPlugins> LoadMapPlugins(const RunOptions& options, const estimator::Ma
   std::string renderer_config;
   if (!options.renderer_config_path.empty()) {
     std::ifstream f(options.renderer_config_path);
-    if (!f) return NotFoundError("--renderer-config: cannot open '" + options.renderer_config_path + "'");
+    if (!f)
+      return NotFoundError("--renderer-config: cannot open '" + options.renderer_config_path + "'");
     std::stringstream ss;
     ss << f.rdbuf();
     renderer_config = ss.str();
   }
-  Result<std::unique_ptr<PluginRenderer>> r = host.CreateRenderer(out.renderer_name, renderer_config);
-  if (!r.ok()) return r.status().WithContext("map " + options.map_dir + ": renderer '" + out.renderer_name + "'");
+  Result<std::unique_ptr<PluginRenderer>> r =
+      host.CreateRenderer(out.renderer_name, renderer_config);
+  if (!r.ok())
+    return r.status().WithContext("map " + options.map_dir + ": renderer '" + out.renderer_name +
+                                  "'");
   Status loaded = (*r)->LoadMap(options.map_dir);
-  if (!loaded.ok()) return loaded.WithContext("map " + options.map_dir + ": renderer '" + out.renderer_name + "' load_map");
+  if (!loaded.ok())
+    return loaded.WithContext("map " + options.map_dir + ": renderer '" + out.renderer_name +
+                              "' load_map");
   out.renderer = std::move(*r);
   out.descriptor_name = map.descriptor;
-  Result<std::unique_ptr<PluginDescriptorExtractor>> d = host.CreateDescriptor(map.descriptor, map.descriptor_config);
+  Result<std::unique_ptr<PluginDescriptorExtractor>> d =
+      host.CreateDescriptor(map.descriptor, map.descriptor_config);
   if (!d.ok()) return d.status().WithContext("map descriptor '" + map.descriptor + "'");
   out.descriptor = std::move(*d);
   return out;
@@ -256,12 +273,14 @@ Result<RunSummary> RunEstimator(const RunOptions& options, std::ostream& log) {
   if (!options.map_dir.empty()) {
     NV_ASSIGN_OR_RETURN(MapPlugins p, LoadMapPlugins(options, lopts.map));
     plugins = std::move(p);
-    if (alignment == "auto") alignment = options.init == InitMode::kGroundTruth ? "identity" : "gt-first";
+    if (alignment == "auto")
+      alignment = options.init == InitMode::kGroundTruth ? "identity" : "gt-first";
     if (alignment == "identity") {
       T_map_world = Sim3d::Identity();
     } else if (alignment == "gt-first") {
       if (data.groundtruth.empty()) {
-        return InvalidArgumentError(options.dataset_dir + ": --map-alignment gt-first needs ground truth");
+        return InvalidArgumentError(options.dataset_dir +
+                                    ": --map-alignment gt-first needs ground truth");
       }
     } else {
       NV_ASSIGN_OR_RETURN(Sim3d T, ParseMapAlignment(alignment));
@@ -286,7 +305,8 @@ Result<RunSummary> RunEstimator(const RunOptions& options, std::ostream& log) {
   size_t first_img = 0;
   while (first_img < data.cam0.size() && data.cam0[first_img].t_ns < t_begin) ++first_img;
   if (first_img >= data.cam0.size()) {
-    return InvalidArgumentError("run: no image at or after --start " + std::to_string(options.start_s) + " s");
+    return InvalidArgumentError("run: no image at or after --start " +
+                                std::to_string(options.start_s) + " s");
   }
 
   // The IMU starts at the last sample at or before the initial state.
@@ -306,7 +326,8 @@ Result<RunSummary> RunEstimator(const RunOptions& options, std::ostream& log) {
     const GroundTruthState& g = *it;
     while (imu_i + 1 < data.imu.size() && data.imu[imu_i + 1].t_ns <= g.t_ns) ++imu_i;
     if (data.imu[imu_i].t_ns > g.t_ns) {
-      return InvalidArgumentError(options.dataset_dir + ": the IMU starts after the ground truth state");
+      return InvalidArgumentError(options.dataset_dir +
+                                  ": the IMU starts after the ground truth state");
     }
     estimator::ImuState x;
     x.R_world_imu = g.T_world_imu.R();
@@ -398,7 +419,8 @@ Result<RunSummary> RunEstimator(const RunOptions& options, std::ostream& log) {
             << static_cast<double>(rec.t_ns - t_first_cam) * 1e-9 << " s from the ground truth\n";
       }
     }
-    if (summary.t_init_s < 0) summary.t_init_s = static_cast<double>(rec.t_ns - t_first_cam) * 1e-9 - options.start_s;
+    if (summary.t_init_s < 0)
+      summary.t_init_s = static_cast<double>(rec.t_ns - t_first_cam) * 1e-9 - options.start_s;
     if (out->tracking == TrackingState::kLost) ++summary.num_lost;
     if (out->zupt) ++summary.num_zupt;
     StampedPose p;
@@ -428,8 +450,8 @@ Result<RunSummary> RunEstimator(const RunOptions& options, std::ostream& log) {
       log << "image " << summary.num_images << "/" << total << "  t " << std::fixed
           << std::setprecision(1) << static_cast<double>(rec.t_ns - t_first_cam) * 1e-9 << " s  "
           << estimator::TrackingStateName(out->tracking) << "  tracked " << out->features.tracked
-          << "  msckf " << out->features.msckf_used << "  slam " << out->features.slam
-          << "  total " << std::setprecision(2) << out->timings.wall_ms.total << " ms";
+          << "  msckf " << out->features.msckf_used << "  slam " << out->features.slam << "  total "
+          << std::setprecision(2) << out->timings.wall_ms.total << " ms";
       if (const estimator::MapUpdater* m = loc->map()) {
         const estimator::MapUpdaterStats ms = m->stats();
         log << "  map applied " << ms.applied << "/" << ms.submitted << " inliers "

@@ -123,8 +123,8 @@ struct RunSummary {
   bool map_enabled = false;
   std::string renderer_name, descriptor_name;
   std::map<std::string, StageStats> map_stages;
-  int64_t map_submitted = 0, map_dropped = 0, map_completed = 0, map_failed = 0,
-          map_skipped = 0, map_stale = 0, map_applied = 0;
+  int64_t map_submitted = 0, map_dropped = 0, map_completed = 0, map_failed = 0, map_skipped = 0,
+          map_stale = 0, map_applied = 0;
   double mean_matches_per_update = 0;  ///< over applied jobs
   double mean_inliers_per_update = 0;
   double map_rate_hz = 0;  ///< applied map updates per second of sequence time

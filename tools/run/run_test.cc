@@ -118,7 +118,8 @@ TEST_F(RunTest, ErrorsNameTheFileOrOption) {
   o.config_path = cfg;
   r = RunEstimator(o, log);
   EXPECT_FALSE(r.ok());
-  EXPECT_NE(r.status().message().find("msckf.pixel_sigmaa"), std::string::npos) << r.status().message();
+  EXPECT_NE(r.status().message().find("msckf.pixel_sigmaa"), std::string::npos)
+      << r.status().message();
   EXPECT_FALSE(ParseInitMode("magic").ok());
   o = Base(dataset, "");
   EXPECT_FALSE(RunEstimator(o, log).ok());

@@ -26,7 +26,7 @@ PACKAGES=(
   libgrpc++-dev libprotobuf-dev protobuf-compiler protobuf-compiler-grpc
   libspdlog-dev libyaml-cpp-dev libcli11-dev nlohmann-json3-dev
   libgtest-dev libgmock-dev libbenchmark-dev
-  clang libclang-rt-14-dev openssl nginx-light docker-compose
+  clang clang-format libclang-rt-14-dev openssl nginx-light docker-compose
 )
 missing=()
 for p in "${PACKAGES[@]}"; do

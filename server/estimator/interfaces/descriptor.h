@@ -25,7 +25,8 @@ class DescriptorExtractor {
   /// (CV_8UC3, R,G,B order) image. `mask` (CV_8UC1, non-zero = allowed) may
   /// be empty; max_features <= 0 means the plugin's configured default.
   /// Not thread-safe: one caller at a time per instance.
-  virtual Result<FeatureSet> DetectAndDescribe(const cv::Mat& image, const cv::Mat& mask = cv::Mat(),
+  virtual Result<FeatureSet> DetectAndDescribe(const cv::Mat& image,
+                                               const cv::Mat& mask = cv::Mat(),
                                                int max_features = 0) = 0;
 };
 

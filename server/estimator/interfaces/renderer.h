@@ -14,10 +14,10 @@ namespace nerfvins {
 
 /// A rendered view of the map.
 struct RenderedView {
-  cv::Mat rgb;           ///< CV_8UC3 in R,G,B channel order (not OpenCV's BGR)
-  cv::Mat depth;         ///< CV_32FC1 z-depth in map metres (0/NaN unknown); empty if none
-  SE3d T_map_rendered;   ///< the pose actually rendered (may differ from the asked one)
-  Camera camera;         ///< the intrinsics the view was rendered with
+  cv::Mat rgb;          ///< CV_8UC3 in R,G,B channel order (not OpenCV's BGR)
+  cv::Mat depth;        ///< CV_32FC1 z-depth in map metres (0/NaN unknown); empty if none
+  SE3d T_map_rendered;  ///< the pose actually rendered (may differ from the asked one)
+  Camera camera;        ///< the intrinsics the view was rendered with
 };
 
 class Renderer {

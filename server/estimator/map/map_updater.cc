@@ -59,31 +59,44 @@ const char* MapUpdateModeName(MapUpdateMode m) {
 }
 
 Status MapUpdaterOptions::Validate(const std::string& p) const {
-  NV_RETURN_IF_ERROR(CheckRange(baseline_m >= 0 && baseline_m <= 10, p + ".baseline_m", "in [0, 10]", baseline_m));
-  NV_RETURN_IF_ERROR(CheckRange(render_scale > 0 && render_scale <= 1, p + ".render_scale", "in (0, 1]", render_scale));
-  NV_RETURN_IF_ERROR(CheckRange(every_n_frames >= 1, p + ".every_n_frames", ">= 1", every_n_frames));
+  NV_RETURN_IF_ERROR(
+      CheckRange(baseline_m >= 0 && baseline_m <= 10, p + ".baseline_m", "in [0, 10]", baseline_m));
+  NV_RETURN_IF_ERROR(CheckRange(render_scale > 0 && render_scale <= 1, p + ".render_scale",
+                                "in (0, 1]", render_scale));
+  NV_RETURN_IF_ERROR(
+      CheckRange(every_n_frames >= 1, p + ".every_n_frames", ">= 1", every_n_frames));
   if (upsampler != "bicubic" && upsampler != "fsrcnn" && upsampler != "none") {
-    return InvalidArgumentError(p + ".upsampler must be one of bicubic|fsrcnn|none, got '" + upsampler + "'");
+    return InvalidArgumentError(p + ".upsampler must be one of bicubic|fsrcnn|none, got '" +
+                                upsampler + "'");
   }
   if (upsampler == "fsrcnn") {
-    if (fsrcnn_model.empty()) return InvalidArgumentError(p + ".fsrcnn_model is required with upsampler fsrcnn");
+    if (fsrcnn_model.empty())
+      return InvalidArgumentError(p + ".fsrcnn_model is required with upsampler fsrcnn");
     const double k = 1.0 / render_scale;
     if (std::abs(k - std::round(k)) > 1e-6 || std::round(k) < 2 || std::round(k) > 4) {
-      return InvalidArgumentError(p + ".render_scale must be 1/2, 1/3 or 1/4 with upsampler fsrcnn, got " +
-                                  std::to_string(render_scale));
+      return InvalidArgumentError(
+          p + ".render_scale must be 1/2, 1/3 or 1/4 with upsampler fsrcnn, got " +
+          std::to_string(render_scale));
     }
   }
-  if (descriptor.empty()) return InvalidArgumentError(p + ".descriptor must name a descriptor plugin");
+  if (descriptor.empty())
+    return InvalidArgumentError(p + ".descriptor must name a descriptor plugin");
   NV_RETURN_IF_ERROR(matcher.Validate(p + ".matcher"));
   NV_RETURN_IF_ERROR(epipolar.Validate(p + ".epipolar"));
   NV_RETURN_IF_ERROR(ransac.Validate(p + ".ransac"));
   NV_RETURN_IF_ERROR(CheckRange(min_inliers >= 1, p + ".min_inliers", ">= 1", min_inliers));
-  NV_RETURN_IF_ERROR(CheckRange(sigma_px > 0 && std::isfinite(sigma_px), p + ".sigma_px", "> 0", sigma_px));
-  NV_RETURN_IF_ERROR(CheckRange(sigma_align_rot_deg >= 0, p + ".sigma_align_rot_deg", ">= 0", sigma_align_rot_deg));
-  NV_RETURN_IF_ERROR(CheckRange(sigma_align_pos_m >= 0, p + ".sigma_align_pos_m", ">= 0", sigma_align_pos_m));
-  NV_RETURN_IF_ERROR(CheckRange(nominal_depth_m > 0, p + ".nominal_depth_m", "> 0", nominal_depth_m));
-  NV_RETURN_IF_ERROR(CheckRange(sigma_depth_rel > 0, p + ".sigma_depth_rel", "> 0", sigma_depth_rel));
-  NV_RETURN_IF_ERROR(CheckRange(track_association_px > 0, p + ".track_association_px", "> 0", track_association_px));
+  NV_RETURN_IF_ERROR(
+      CheckRange(sigma_px > 0 && std::isfinite(sigma_px), p + ".sigma_px", "> 0", sigma_px));
+  NV_RETURN_IF_ERROR(CheckRange(sigma_align_rot_deg >= 0, p + ".sigma_align_rot_deg", ">= 0",
+                                sigma_align_rot_deg));
+  NV_RETURN_IF_ERROR(
+      CheckRange(sigma_align_pos_m >= 0, p + ".sigma_align_pos_m", ">= 0", sigma_align_pos_m));
+  NV_RETURN_IF_ERROR(
+      CheckRange(nominal_depth_m > 0, p + ".nominal_depth_m", "> 0", nominal_depth_m));
+  NV_RETURN_IF_ERROR(
+      CheckRange(sigma_depth_rel > 0, p + ".sigma_depth_rel", "> 0", sigma_depth_rel));
+  NV_RETURN_IF_ERROR(CheckRange(track_association_px > 0, p + ".track_association_px", "> 0",
+                                track_association_px));
   return Status::Ok();
 }
 
@@ -103,7 +116,8 @@ Status LoadMapUpdaterOptions(YamlReader* r, MapUpdaterOptions* o) {
       em << dc;
       o->descriptor_config = em.c_str();
     } else if (!dc.IsNull()) {
-      return InvalidArgumentError(r->KeyPath("descriptor_config") + " must be a mapping or a YAML string");
+      return InvalidArgumentError(r->KeyPath("descriptor_config") +
+                                  " must be a mapping or a YAML string");
     }
   }
   NV_RETURN_IF_ERROR(r->Get("max_features", &o->max_features));
@@ -139,7 +153,8 @@ Status LoadMapUpdaterOptions(YamlReader* r, MapUpdaterOptions* o) {
   } else if (mode == "bearing_depth") {
     o->mode = MapUpdateMode::kBearingDepth;
   } else {
-    return InvalidArgumentError(r->KeyPath("mode") + " must be bearing|bearing_depth, got '" + mode + "'");
+    return InvalidArgumentError(r->KeyPath("mode") + " must be bearing|bearing_depth, got '" +
+                                mode + "'");
   }
   NV_RETURN_IF_ERROR(r->Get("sigma_depth_rel", &o->sigma_depth_rel));
   NV_RETURN_IF_ERROR(r->Get("track_association_px", &o->track_association_px));
@@ -177,11 +192,10 @@ MapUpdater::MapUpdater(const MapUpdaterOptions& options, std::unique_ptr<Rendere
       T_world_map_(T_map_world.inverse()),
       calib_(calibration) {}
 
-Result<std::unique_ptr<MapUpdater>> MapUpdater::Create(const MapUpdaterOptions& options,
-                                                       std::unique_ptr<Renderer> renderer,
-                                                       std::unique_ptr<DescriptorExtractor> descriptor,
-                                                       const Sim3d& T_map_world,
-                                                       const CameraCalibration& calibration) {
+Result<std::unique_ptr<MapUpdater>> MapUpdater::Create(
+    const MapUpdaterOptions& options, std::unique_ptr<Renderer> renderer,
+    std::unique_ptr<DescriptorExtractor> descriptor, const Sim3d& T_map_world,
+    const CameraCalibration& calibration) {
   NV_RETURN_IF_ERROR(options.Validate());
   if (!renderer) return InvalidArgumentError("map updater: no renderer");
   if (!descriptor) return InvalidArgumentError("map updater: no descriptor");
@@ -200,14 +214,16 @@ Status MapUpdater::Init() {
   render_camera_ = calib_.camera.Scaled(options_.render_scale);
   if (render_camera_.width() < 8 || render_camera_.height() < 8) {
     return InvalidArgumentError("map.render_scale " + std::to_string(options_.render_scale) +
-                                " gives a render image of " + std::to_string(render_camera_.width()) +
-                                "x" + std::to_string(render_camera_.height()) + " px (too small)");
+                                " gives a render image of " +
+                                std::to_string(render_camera_.width()) + "x" +
+                                std::to_string(render_camera_.height()) + " px (too small)");
   }
   if (options_.upsampler == "fsrcnn") {
     superres_ = std::make_unique<SuperRes>();
     try {
       superres_->impl.readModel(options_.fsrcnn_model);
-      superres_->impl.setModel("fsrcnn", static_cast<int>(std::lround(1.0 / options_.render_scale)));
+      superres_->impl.setModel("fsrcnn",
+                               static_cast<int>(std::lround(1.0 / options_.render_scale)));
     } catch (const cv::Exception& e) {
       return InvalidArgumentError("map.fsrcnn_model '" + options_.fsrcnn_model +
                                   "' could not be loaded: " + e.what());
@@ -266,7 +282,8 @@ void MapUpdater::RunJob(const Job& job, Result_* out) {
   rep.clone_t_ns = job.clone_t_ns;
   try {
     // 1. Render beside the camera.
-    const SE3d T_world_render = job.T_world_cam * SE3d::Translation(Vec3(options_.baseline_m, 0, 0));
+    const SE3d T_world_render =
+        job.T_world_cam * SE3d::Translation(Vec3(options_.baseline_m, 0, 0));
     const SE3d T_map_render = T_map_world_ * T_world_render;
     auto t0 = Clock::now();
     Result<RenderedView> view = renderer_->Render(T_map_render, render_camera_);
@@ -308,13 +325,15 @@ void MapUpdater::RunJob(const Job& job, Result_* out) {
 
     // 3. Describe both images.
     t0 = Clock::now();
-    Result<FeatureSet> f_live = descriptor_->DetectAndDescribe(job.live_gray, cv::Mat(), options_.max_features);
+    Result<FeatureSet> f_live =
+        descriptor_->DetectAndDescribe(job.live_gray, cv::Mat(), options_.max_features);
     if (!f_live.ok()) {
       rep.message = "describe (live) failed: " + f_live.status().ToString();
       rep.timings.total_ms = MsSince(t_job);
       return;
     }
-    Result<FeatureSet> f_rend = descriptor_->DetectAndDescribe(rendered_gray, mask, options_.max_features);
+    Result<FeatureSet> f_rend =
+        descriptor_->DetectAndDescribe(rendered_gray, mask, options_.max_features);
     if (!f_rend.ok()) {
       rep.message = "describe (rendered) failed: " + f_rend.status().ToString();
       rep.timings.total_ms = MsSince(t_job);
@@ -326,7 +345,8 @@ void MapUpdater::RunJob(const Job& job, Result_* out) {
 
     // 4. Match and verify against the known relative pose.
     t0 = Clock::now();
-    Result<std::vector<DescriptorMatch>> matches = MatchFeatures(*f_live, *f_rend, options_.matcher);
+    Result<std::vector<DescriptorMatch>> matches =
+        MatchFeatures(*f_live, *f_rend, options_.matcher);
     if (!matches.ok()) {
       rep.message = "match failed: " + matches.status().ToString();
       rep.timings.total_ms = MsSince(t_job);
@@ -346,17 +366,16 @@ void MapUpdater::RunJob(const Job& job, Result_* out) {
     int n_in = 0;
     if (!uv_live.empty()) {
       const SE3d T_cam_rendered = job.T_world_cam.inverse() * T_world_rendered;
-      Result<GeometricCheckResult> g = CheckEpipolarKnownPose(uv_live, calib_.camera, uv_rend,
-                                                               cam_rendered, T_cam_rendered,
-                                                               options_.epipolar);
+      Result<GeometricCheckResult> g = CheckEpipolarKnownPose(
+          uv_live, calib_.camera, uv_rend, cam_rendered, T_cam_rendered, options_.epipolar);
       if (g.ok()) {
         inlier = g->inliers;
         n_in = static_cast<int>(std::count(inlier.begin(), inlier.end(), 1));
       }
       if (n_in < options_.min_inliers && options_.ransac_fallback &&
           static_cast<int>(uv_live.size()) >= options_.ransac.min_matches) {
-        Result<GeometricCheckResult> gr = CheckFundamentalRansac(uv_live, calib_.camera, uv_rend,
-                                                                  cam_rendered, options_.ransac);
+        Result<GeometricCheckResult> gr =
+            CheckFundamentalRansac(uv_live, calib_.camera, uv_rend, cam_rendered, options_.ransac);
         if (gr.ok()) {
           const int n_r = static_cast<int>(std::count(gr->inliers.begin(), gr->inliers.end(), 1));
           if (n_r > n_in) {
@@ -390,7 +409,8 @@ void MapUpdater::RunJob(const Job& job, Result_* out) {
       if (!calib_.camera.UndistortToNormalized(uv_live[i], &xy_live)) continue;
       if (!cam_rendered.UndistortToNormalized(uv_rend[i], &z)) continue;
       double depth = 0.0;
-      const bool has_depth = SampleDepth(view->depth, uv_rend[i].x(), uv_rend[i].y(), sx, sy, &depth);
+      const bool has_depth =
+          SampleDepth(view->depth, uv_rend[i].x(), uv_rend[i].y(), sx, sy, &depth);
       // The rendered depth is in map metres; the bearing geometry in world
       // metres differs by the scale s.
       const double d_world = has_depth ? depth / T_map_world_.scale() : options_.nominal_depth_m;
@@ -510,7 +530,8 @@ Result<std::vector<MapJobReport>> MapUpdater::OnFrame(Estimator* est, int64_t t_
     }
     for (auto& r : done) Apply(est, r.get(), &reports);
   }
-  if (!due || !est->initialized() || est->tracking_state() != TrackingState::kTracking) return reports;
+  if (!due || !est->initialized() || est->tracking_state() != TrackingState::kTracking)
+    return reports;
   Result<SE3d> T_world_cam = est->CloneCameraPose(t_ns);
   if (!T_world_cam.ok()) return reports;  // e.g. a ZUPT image is not cloned
 

@@ -132,18 +132,18 @@ struct MapJobTimings {
 /// What happened to one job, reported when it is applied (or discarded).
 struct MapJobReport {
   int64_t clone_t_ns = 0;
-  bool ok = false;        ///< rendered and matched (regardless of the update)
-  std::string message;    ///< why it failed or was skipped
+  bool ok = false;      ///< rendered and matched (regardless of the update)
+  std::string message;  ///< why it failed or was skipped
   int live_features = 0;
   int rendered_features = 0;
-  int matches = 0;        ///< after ratio + mutual
-  int inliers = 0;        ///< after the geometric check
+  int matches = 0;  ///< after ratio + mutual
+  int inliers = 0;  ///< after the geometric check
   bool used_ransac = false;
-  bool applied = false;   ///< reached the filter
-  MapUpdateReport update; ///< what the filter did with the bearings
+  bool applied = false;          ///< reached the filter
+  MapUpdateReport update;        ///< what the filter did with the bearings
   MapUpdateReport depth_update;  ///< and with the 2D-3D constraints
   MapJobTimings timings;
-  double update_ms = 0;   ///< time spent in the filter, on the caller's thread
+  double update_ms = 0;  ///< time spent in the filter, on the caller's thread
 };
 
 /// Cumulative counters.
@@ -217,8 +217,8 @@ class MapUpdater {
 
   mutable std::mutex mu_;
   std::condition_variable cv_;
-  std::unique_ptr<Job> pending_;          ///< waiting for the worker (queue of 1)
-  bool busy_ = false;                     ///< the worker is running a job
+  std::unique_ptr<Job> pending_;               ///< waiting for the worker (queue of 1)
+  bool busy_ = false;                          ///< the worker is running a job
   std::deque<std::unique_ptr<Result_>> done_;  ///< finished, not yet applied
   bool stop_ = false;
   MapUpdaterStats stats_;

@@ -13,11 +13,11 @@
 #include <functional>
 #include <iomanip>
 #include <map>
+#include <mutex>
 #include <nlohmann/json.hpp>
 #include <optional>
 #include <set>
 #include <sstream>
-#include <mutex>
 #include <thread>
 
 #include "server/estimator/localizer.h"
@@ -40,9 +40,12 @@ using nlohmann::json;
 
 const char* EvalModeName(EvalMode mode) {
   switch (mode) {
-    case EvalMode::kFull: return "full";
-    case EvalMode::kQuick: return "quick";
-    case EvalMode::kSmoke: return "smoke";
+    case EvalMode::kFull:
+      return "full";
+    case EvalMode::kQuick:
+      return "quick";
+    case EvalMode::kSmoke:
+      return "smoke";
   }
   return "?";
 }
@@ -50,8 +53,8 @@ const char* EvalModeName(EvalMode mode) {
 namespace {
 
 const std::vector<std::string> kAllDescriptors = {"orb", "akaze", "brisk", "kaze", "sift", "xfeat"};
-constexpr double kFailDeg = 5.0;   // the paper's failure marks: ATE over 5 deg
-constexpr double kFailCm = 10.0;   // or over 10 cm
+constexpr double kFailDeg = 5.0;  // the paper's failure marks: ATE over 5 deg
+constexpr double kFailCm = 10.0;  // or over 10 cm
 constexpr const char* kEnvSequence = "ar_table_02";
 
 }  // namespace
@@ -65,12 +68,16 @@ Status PaperEvalOptions::Validate() const {
     }
   }
   if (train_nerf && mode != EvalMode::kFull) {
-    return InvalidArgumentError("paper_eval: --train-nerf is only for the full mode (training is not part of --quick / --smoke)");
+    return InvalidArgumentError(
+        "paper_eval: --train-nerf is only for the full mode (training is not part of --quick / "
+        "--smoke)");
   }
   if (jobs < 1 || jobs > 64) {
-    return InvalidArgumentError("paper_eval: --jobs must be in [1, 64], got " + std::to_string(jobs));
+    return InvalidArgumentError("paper_eval: --jobs must be in [1, 64], got " +
+                                std::to_string(jobs));
   }
-  if (report_only && force) return InvalidArgumentError("paper_eval: --report-only and --force exclude each other");
+  if (report_only && force)
+    return InvalidArgumentError("paper_eval: --report-only and --force exclude each other");
   if (train_nerf && !nerf_map_dir.empty()) {
     return InvalidArgumentError("paper_eval: give either --nerf-map or --train-nerf, not both");
   }
@@ -235,11 +242,12 @@ std::string DescribeMapPreset(const std::string& path) {
   if (!o.ok()) return "preset " + path + " unreadable: " + o.status().ToString();
   const estimator::MapUpdaterOptions& m = o->map;
   std::ostringstream os;
-  os << "render at " << Fixed(m.render_scale, 3) << " of the live resolution, upsampler " << m.upsampler
-     << ", descriptor " << m.descriptor << ", a map update every "
-     << (m.every_n_frames == 1 ? std::string("frame") : std::to_string(m.every_n_frames) + " frames")
-     << ", mode " << estimator::MapUpdateModeName(m.mode) << ", baseline " << Fixed(m.baseline_m, 2) << " m, "
-     << (m.synchronous ? "synchronous" : "worker thread");
+  os << "render at " << Fixed(m.render_scale, 3) << " of the live resolution, upsampler "
+     << m.upsampler << ", descriptor " << m.descriptor << ", a map update every "
+     << (m.every_n_frames == 1 ? std::string("frame")
+                               : std::to_string(m.every_n_frames) + " frames")
+     << ", mode " << estimator::MapUpdateModeName(m.mode) << ", baseline " << Fixed(m.baseline_m, 2)
+     << " m, " << (m.synchronous ? "synchronous" : "worker thread");
   return os.str();
 }
 
@@ -361,8 +369,8 @@ class PaperEval {
   std::vector<Step> steps_;
   std::map<std::string, std::string> step_errors_;  ///< step name -> message
   PaperEvalSummary summary_;
-  std::mutex mu_;        ///< guards log_, step_errors_, summary_ and started_ while steps run
-  size_t started_ = 0;   ///< steps started so far (the progress counter)
+  std::mutex mu_;       ///< guards log_, step_errors_, summary_ and started_ while steps run
+  size_t started_ = 0;  ///< steps started so far (the progress counter)
   std::map<std::string, std::string> presets_;  ///< preset key -> path
 
   double Elapsed() const {
@@ -378,8 +386,9 @@ Status PaperEval::Preflight() {
   shared_ = o_.shared_dir.empty() ? sim::FindSharedDir() : o_.shared_dir;
   if (shared_.empty() || !fs::is_directory(shared_)) {
     return NotFoundError("paper_eval: the shared data folder was not found" +
-                         (o_.shared_dir.empty() ? std::string(" (set NERFVINS_SHARED_DIR or pass --shared)")
-                                                : ": '" + o_.shared_dir + "'"));
+                         (o_.shared_dir.empty()
+                              ? std::string(" (set NERFVINS_SHARED_DIR or pass --shared)")
+                              : ": '" + o_.shared_dir + "'"));
   }
   shared_ = fs::absolute(shared_).lexically_normal().string();
   source_ = o_.source_dir.empty() ? std::string(NERFVINS_PAPER_EVAL_SOURCE_DIR) : o_.source_dir;
@@ -391,7 +400,8 @@ Status PaperEval::Preflight() {
   need.push_back(shared_ + "/" + sim::kDefaultCamCalibRel);
   need.push_back(shared_ + "/" + sim::kDefaultImuCalibRel);
   need.push_back(shared_ + "/models/fsrcnn/FSRCNN_x3.pb");
-  if (std::find(plan_.descriptors.begin(), plan_.descriptors.end(), "xfeat") != plan_.descriptors.end()) {
+  if (std::find(plan_.descriptors.begin(), plan_.descriptors.end(), "xfeat") !=
+      plan_.descriptors.end()) {
     need.push_back(shared_ + "/models/xfeat/xfeat.onnx");
   }
   need.push_back(source_ + "/config/estimator/ar_table.yaml");
@@ -409,13 +419,17 @@ Status PaperEval::Preflight() {
   if (HaveNerf()) renderers.push_back("nerf");
   for (const std::string& r : renderers) {
     Result<std::string> f = host.Find(PluginKind::kRenderer, r);
-    if (!f.ok()) return f.status().WithContext("paper_eval: renderer plugin '" + r + "' (build it, or pass --plugin-dir)");
+    if (!f.ok())
+      return f.status().WithContext("paper_eval: renderer plugin '" + r +
+                                    "' (build it, or pass --plugin-dir)");
   }
   std::set<std::string> descs(plan_.descriptors.begin(), plan_.descriptors.end());
   descs.insert("orb");
   for (const std::string& d : descs) {
     Result<std::string> f = host.Find(PluginKind::kDescriptor, d);
-    if (!f.ok()) return f.status().WithContext("paper_eval: descriptor plugin '" + d + "' (build it, or pass --plugin-dir)");
+    if (!f.ok())
+      return f.status().WithContext("paper_eval: descriptor plugin '" + d +
+                                    "' (build it, or pass --plugin-dir)");
   }
   return Status::Ok();
 }
@@ -427,9 +441,12 @@ Status PaperEval::Preflight() {
 Status PaperEval::WritePresets() {
   const fs::path dir = out_ / "presets";
   fs::create_directories(dir);
-  const std::string base = fs::absolute(source_ + "/config/estimator/ar_table_map.yaml").lexically_normal().string();
-  presets_["vio"] = fs::absolute(source_ + "/config/estimator/ar_table.yaml").lexically_normal().string();
-  auto write = [&](const std::string& key, const std::string& comment, const std::string& map_body) -> Status {
+  const std::string base =
+      fs::absolute(source_ + "/config/estimator/ar_table_map.yaml").lexically_normal().string();
+  presets_["vio"] =
+      fs::absolute(source_ + "/config/estimator/ar_table.yaml").lexically_normal().string();
+  auto write = [&](const std::string& key, const std::string& comment,
+                   const std::string& map_body) -> Status {
     std::ostringstream y;
     y << "# paper_eval preset: " << comment << "\n";
     y << "base: " << base << "\n";
@@ -441,9 +458,11 @@ Status PaperEval::WritePresets() {
   };
   NV_RETURN_IF_ERROR(write("map_sync", "the shipped map preset, map updates inline (deterministic)",
                            "  synchronous: true\n"));
-  NV_RETURN_IF_ERROR(write("map_async", "the shipped map preset, map updates on the worker thread (real time)",
+  NV_RETURN_IF_ERROR(write("map_async",
+                           "the shipped map preset, map updates on the worker thread (real time)",
                            "  synchronous: false\n"));
-  NV_RETURN_IF_ERROR(write("map_depth", "the 2D-3D constraint from the rendered depth (beyond the paper)",
+  NV_RETURN_IF_ERROR(write("map_depth",
+                           "the 2D-3D constraint from the rendered depth (beyond the paper)",
                            "  mode: bearing_depth\n  synchronous: true\n"));
   for (const std::string& d : plan_.descriptors) {
     std::ostringstream m;
@@ -451,10 +470,14 @@ Status PaperEval::WritePresets() {
       << "  upsampler: fsrcnn\n"
       << "  fsrcnn_model: " << shared_ << "/models/fsrcnn/FSRCNN_x3.pb\n"
       << "  descriptor: " << d << "\n"
-      << (plan_.table1_every_n > 0 ? "  every_n_frames: " + std::to_string(plan_.table1_every_n) + "\n" : "")
+      << (plan_.table1_every_n > 0
+              ? "  every_n_frames: " + std::to_string(plan_.table1_every_n) + "\n"
+              : "")
       << "  synchronous: true\n";
-    if (d == "xfeat") m << "  descriptor_config:\n    model: " << shared_ << "/models/xfeat/xfeat.onnx\n";
-    NV_RETURN_IF_ERROR(write("table1_" + d, "Table I: " + d + ", rendered at 1/3 and upscaled with FSRCNN x3", m.str()));
+    if (d == "xfeat")
+      m << "  descriptor_config:\n    model: " << shared_ << "/models/xfeat/xfeat.onnx\n";
+    NV_RETURN_IF_ERROR(write(
+        "table1_" + d, "Table I: " + d + ", rendered at 1/3 and upscaled with FSRCNN x3", m.str()));
   }
   return Status::Ok();
 }
@@ -476,9 +499,15 @@ Status PaperEval::StepSim(const Dataset& d) {
   so.progress = false;
   const auto t = std::chrono::steady_clock::now();
   NV_ASSIGN_OR_RETURN(sim::SimSummary s, sim::RunSim(so));
-  json m = {{"frames", s.num_frames}, {"imu", s.num_imu}, {"scene", d.scene}, {"sequence", d.sequence},
-            {"start_s", so.start_s}, {"duration_s", plan_.duration_s}, {"seed", o_.seed},
-            {"wall_s", std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count()}};
+  json m = {
+      {"frames", s.num_frames},
+      {"imu", s.num_imu},
+      {"scene", d.scene},
+      {"sequence", d.sequence},
+      {"start_s", so.start_s},
+      {"duration_s", plan_.duration_s},
+      {"seed", o_.seed},
+      {"wall_s", std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count()}};
   return WriteText(out_ / "sim" / (d.name + ".done.json"), m.dump(2) + "\n");
 }
 
@@ -501,7 +530,9 @@ Status PaperEval::StepMap(const std::string& name, const std::string& renderer, 
     NV_RETURN_IF_ERROR(WriteText(out_ / "maps" / (name + ".log"), quiet_log.str()));
   }
   NV_ASSIGN_OR_RETURN(map::MapBuildSummary s, std::move(built));
-  json m = {{"renderer", renderer}, {"keyframes", s.keyframes}, {"seconds", s.seconds_total},
+  json m = {{"renderer", renderer},
+            {"keyframes", s.keyframes},
+            {"seconds", s.seconds_total},
             {"dataset", plan_.map_sequence}};
   NV_RETURN_IF_ERROR(WriteText(out_ / "maps" / (name + ".summary.txt"), out.str()));
   return WriteText(out_ / "maps" / (name + ".done.json"), m.dump(2) + "\n");
@@ -524,8 +555,13 @@ Status PaperEval::StepRun(const RunSpec& r) {
   Result<run::RunSummary> s = run::RunEstimator(ro, runlog);
   if (!s.ok()) return s.status();
   runlog << s->BriefReport();
-  json m = {{"method", r.method}, {"dataset", r.dataset}, {"preset", r.preset}, {"map", r.map_dir},
-            {"loadavg_before", load_before}, {"loadavg_after", ReadLoadAvg()}, {"wall_s", s->seconds_total},
+  json m = {{"method", r.method},
+            {"dataset", r.dataset},
+            {"preset", r.preset},
+            {"map", r.map_dir},
+            {"loadavg_before", load_before},
+            {"loadavg_after", ReadLoadAvg()},
+            {"wall_s", s->seconds_total},
             {"jobs", o_.jobs},
             {"preset_fingerprint", PresetFingerprint(r.preset)}};
   return WriteText(base.string() + ".meta.json", m.dump(2) + "\n");
@@ -542,20 +578,37 @@ Status PaperEval::StepReloc(const std::string& dataset) {
   ro.every_n = plan_.reloc_every;
   NV_ASSIGN_OR_RETURN(RelocResult res, RunRelocBaseline(ro));
   fs::create_directories(out_ / "reloc");
-  NV_RETURN_IF_ERROR(WriteTumTrajectory((out_ / "reloc" / (dataset + ".txt")).string(), res.SuccessfulPoses()));
+  NV_RETURN_IF_ERROR(
+      WriteTumTrajectory((out_ / "reloc" / (dataset + ".txt")).string(), res.SuccessfulPoses()));
   json frames = json::array();
   for (const RelocFrame& f : res.frames) {
-    frames.push_back({{"t_imu_s", f.t_imu_s}, {"solved", f.solved}, {"success", f.success},
-                      {"failure", f.failure}, {"keyframe", f.keyframe}, {"matches", f.matches},
-                      {"inliers", f.inliers}, {"err_cm", f.err_cm}, {"err_deg", f.err_deg}, {"ms", f.ms}});
+    frames.push_back({{"t_imu_s", f.t_imu_s},
+                      {"solved", f.solved},
+                      {"success", f.success},
+                      {"failure", f.failure},
+                      {"keyframe", f.keyframe},
+                      {"matches", f.matches},
+                      {"inliers", f.inliers},
+                      {"err_cm", f.err_cm},
+                      {"err_deg", f.err_deg},
+                      {"ms", f.ms}});
   }
-  json j = {{"renderer", res.renderer}, {"descriptor", res.descriptor}, {"every_n", ro.every_n},
-            {"k_nearest", ro.k_nearest}, {"min_inliers", ro.min_inliers},
-            {"max_error_cm", ro.max_error_cm}, {"max_error_deg", ro.max_error_deg},
-            {"evaluated", res.evaluated}, {"solved", res.solved}, {"succeeded", res.succeeded},
-            {"fail_no_solution", res.fail_no_solution}, {"fail_inliers", res.fail_inliers},
-            {"fail_error", res.fail_error}, {"failure_rate", res.failure_rate},
-            {"median_ms", res.median_ms}, {"frames", frames}};
+  json j = {{"renderer", res.renderer},
+            {"descriptor", res.descriptor},
+            {"every_n", ro.every_n},
+            {"k_nearest", ro.k_nearest},
+            {"min_inliers", ro.min_inliers},
+            {"max_error_cm", ro.max_error_cm},
+            {"max_error_deg", ro.max_error_deg},
+            {"evaluated", res.evaluated},
+            {"solved", res.solved},
+            {"succeeded", res.succeeded},
+            {"fail_no_solution", res.fail_no_solution},
+            {"fail_inliers", res.fail_inliers},
+            {"fail_error", res.fail_error},
+            {"failure_rate", res.failure_rate},
+            {"median_ms", res.median_ms},
+            {"frames", frames}};
   return WriteText(out_ / "reloc" / (dataset + ".json"), j.dump(2) + "\n");
 }
 
@@ -573,24 +626,30 @@ void PaperEval::BuildSteps() {
   }
   // Maps.
   steps_.push_back({"map mesh", [this] { return fs::exists(out_ / "maps" / "mesh.done.json"); },
-                    [this] { return StepMap("mesh", "mesh", plan_.keyframe_target); }, kPhaseMap, false});
-  steps_.push_back({"map keyframe", [this] { return fs::exists(out_ / "maps" / "keyframe.done.json"); },
-                    [this] { return StepMap("keyframe", "keyframe", plan_.keyframe_target); }, kPhaseMap,
+                    [this] { return StepMap("mesh", "mesh", plan_.keyframe_target); }, kPhaseMap,
                     false});
+  steps_.push_back({"map keyframe",
+                    [this] { return fs::exists(out_ / "maps" / "keyframe.done.json"); },
+                    [this] { return StepMap("keyframe", "keyframe", plan_.keyframe_target); },
+                    kPhaseMap, false});
   if (o_.train_nerf) {
-    steps_.push_back({"map nerf (training)", [this] { return fs::exists(out_ / "maps" / "nerf.done.json"); },
-                      [this] { return StepMap("nerf", "nerf", plan_.keyframe_target); }, kPhaseMap, true});
+    steps_.push_back(
+        {"map nerf (training)", [this] { return fs::exists(out_ / "maps" / "nerf.done.json"); },
+         [this] { return StepMap("nerf", "nerf", plan_.keyframe_target); }, kPhaseMap, true});
   }
   // Runs.
   const std::string mesh = MapDir("mesh");
   for (const std::string& s : plan_.sequences) runs_.push_back({"vio", s, presets_["vio"], ""});
-  for (const std::string& s : plan_.sequences) runs_.push_back({"mesh", s, presets_["map_sync"], mesh});
-  for (const std::string& s : plan_.sequences) runs_.push_back({"keyframe", s, presets_["map_sync"], MapDir("keyframe")});
+  for (const std::string& s : plan_.sequences)
+    runs_.push_back({"mesh", s, presets_["map_sync"], mesh});
+  for (const std::string& s : plan_.sequences)
+    runs_.push_back({"keyframe", s, presets_["map_sync"], MapDir("keyframe")});
   for (const std::string& s : plan_.sequences) {
     runs_.push_back({"depth", s, presets_["map_depth"], HaveNerf() ? NerfMap() : mesh});
   }
   if (HaveNerf()) {
-    for (const std::string& s : plan_.sequences) runs_.push_back({"nerf", s, presets_["map_sync"], NerfMap()});
+    for (const std::string& s : plan_.sequences)
+      runs_.push_back({"nerf", s, presets_["map_sync"], NerfMap()});
   }
   for (const std::string& d : plan_.descriptors) {
     for (const std::string& s : plan_.table1_sequences) {
@@ -606,16 +665,17 @@ void PaperEval::BuildSteps() {
   runs_.push_back({"async_mesh", plan_.sequences.front(), presets_["map_async"], mesh});
   // Table III quotes the timings of the Table II runs on the localization
   // sequences and of the asynchronous run: those run alone.
-  const std::set<std::string> timed_methods = {"vio", "mesh", "keyframe", "depth", "nerf", "async_mesh"};
+  const std::set<std::string> timed_methods = {"vio",   "mesh", "keyframe",
+                                               "depth", "nerf", "async_mesh"};
   const std::set<std::string> timed_datasets(plan_.sequences.begin(), plan_.sequences.end());
   for (const RunSpec& r : runs_) {
     const bool timed = timed_methods.count(r.method) > 0 && timed_datasets.count(r.dataset) > 0;
-    steps_.push_back({"run " + r.method + " " + r.dataset,
-                      [this, r] { return RunDone(r); },
+    steps_.push_back({"run " + r.method + " " + r.dataset, [this, r] { return RunDone(r); },
                       [this, r] { return StepRun(r); }, kPhaseRun, timed});
   }
   for (const std::string& s : plan_.sequences) {
-    steps_.push_back({"reloc " + s, [this, s] { return fs::exists(out_ / "reloc" / (s + ".json")); },
+    steps_.push_back({"reloc " + s,
+                      [this, s] { return fs::exists(out_ / "reloc" / (s + ".json")); },
                       [this, s] { return StepReloc(s); }, kPhaseReloc, false});
   }
 }
@@ -650,12 +710,14 @@ void PaperEval::RunOneStep(size_t index) {
   const std::string who = o_.jobs > 1 ? "        " + st.name + ": " : "        ";
   if (s.ok()) {
     ++summary_.steps_run;
-    log_ << who << "done in " << Fixed(Elapsed() - t, 1) << " s (load " << ReadLoadAvg() << ")\n" << std::flush;
+    log_ << who << "done in " << Fixed(Elapsed() - t, 1) << " s (load " << ReadLoadAvg() << ")\n"
+         << std::flush;
   } else {
     ++summary_.steps_failed;
     step_errors_[st.name] = s.ToString();
     summary_.failures.push_back(st.name + ": " + s.ToString());
-    log_ << who << "FAILED after " << Fixed(Elapsed() - t, 1) << " s: " << s.ToString() << "\n" << std::flush;
+    log_ << who << "FAILED after " << Fixed(Elapsed() - t, 1) << " s: " << s.ToString() << "\n"
+         << std::flush;
   }
 }
 
@@ -689,7 +751,8 @@ void PaperEval::RunSteps() {
 // ---------------------------------------------------------------------------
 
 Result<std::vector<StampedPose>> PaperEval::GroundTruth(const std::string& dataset) {
-  return ReadTrajectoryAnyFormat(DatasetDir(dataset) + "/mav0/state_groundtruth_estimate0/data.csv");
+  return ReadTrajectoryAnyFormat(DatasetDir(dataset) +
+                                 "/mav0/state_groundtruth_estimate0/data.csv");
 }
 
 RunRecord PaperEval::LoadRun(const RunSpec& r) {
@@ -753,7 +816,8 @@ RelocRecord PaperEval::LoadReloc(const std::string& dataset) {
                                                       : std::numeric_limits<double>::infinity());
   }
   rec.summary.erase("frames");
-  Result<std::vector<StampedPose>> est = ReadTumTrajectory((out_ / "reloc" / (dataset + ".txt")).string());
+  Result<std::vector<StampedPose>> est =
+      ReadTumTrajectory((out_ / "reloc" / (dataset + ".txt")).string());
   Result<std::vector<StampedPose>> gt = GroundTruth(dataset);
   if (est.ok() && gt.ok() && est->size() >= 3) {
     eval::EvalOptions eo;
@@ -775,7 +839,8 @@ RelocRecord PaperEval::LoadReloc(const std::string& dataset) {
 std::string AteCell(const eval::EvalReport& r, bool mark_failures = true) {
   const double deg = r.ate_rot_deg.rmse, cm = r.ate_trans_cm.rmse;
   std::string cell = Fixed(deg, 3) + " / " + Fixed(cm, 2);
-  if (mark_failures && (deg > kFailDeg || cm > kFailCm || !std::isfinite(deg) || !std::isfinite(cm))) {
+  if (mark_failures &&
+      (deg > kFailDeg || cm > kFailCm || !std::isfinite(deg) || !std::isfinite(cm))) {
     cell = "✗ (" + cell + ")";
   }
   return cell;
@@ -812,7 +877,8 @@ Stage StageOf(const json& timing, const std::string& table, const std::string& k
   Stage s;
   const json* t = nullptr;
   if (table == "map") {
-    if (timing.contains("map") && timing["map"].contains("stages_ms")) t = &timing["map"]["stages_ms"];
+    if (timing.contains("map") && timing["map"].contains("stages_ms"))
+      t = &timing["map"]["stages_ms"];
   } else if (timing.contains("stages_ms") && timing["stages_ms"].contains(table)) {
     t = &timing["stages_ms"][table];
   }
@@ -879,15 +945,24 @@ Status PaperEval::Report() {
   results["commit"] = commit;
   results["commit_dirty"] = dirty;
   results["mode"] = EvalModeName(o_.mode);
-  results["machine"] = {{"arch", machine.arch}, {"cpu", machine.cpu}, {"cores", machine.cores},
-                        {"kernel", machine.kernel}, {"loadavg_at_report", loadavg}};
-  results["plan"] = {{"start_s", plan_.start_s}, {"duration_s", plan_.duration_s},
-                     {"map_sequence", plan_.map_sequence}, {"map_start_s", plan_.map_start_s},
+  results["machine"] = {{"arch", machine.arch},
+                        {"cpu", machine.cpu},
+                        {"cores", machine.cores},
+                        {"kernel", machine.kernel},
+                        {"loadavg_at_report", loadavg}};
+  results["plan"] = {{"start_s", plan_.start_s},
+                     {"duration_s", plan_.duration_s},
+                     {"map_sequence", plan_.map_sequence},
+                     {"map_start_s", plan_.map_start_s},
                      {"sequences", plan_.sequences},
-                     {"table1_sequences", plan_.table1_sequences}, {"table1_every_n", plan_.table1_every_n},
-                     {"descriptors", plan_.descriptors}, {"rpe_segments_m", plan_.rpe_segments_m},
-                     {"keyframe_target", plan_.keyframe_target}, {"reloc_every", plan_.reloc_every},
-                     {"nerf_map", NerfMap()}, {"seed", o_.seed}};
+                     {"table1_sequences", plan_.table1_sequences},
+                     {"table1_every_n", plan_.table1_every_n},
+                     {"descriptors", plan_.descriptors},
+                     {"rpe_segments_m", plan_.rpe_segments_m},
+                     {"keyframe_target", plan_.keyframe_target},
+                     {"reloc_every", plan_.reloc_every},
+                     {"nerf_map", NerfMap()},
+                     {"seed", o_.seed}};
   for (const auto& [key, r] : rec) {
     json& j = results["runs"][key.first][key.second];
     if (!r.have) {
@@ -908,11 +983,12 @@ Status PaperEval::Report() {
     if (r.report) j["eval_none"] = StripEval(*r.report);
   }
 
-  const std::string span = plan_.duration_s > 0
-                               ? Fixed(plan_.duration_s, 0) + " s segments starting at " + Fixed(plan_.start_s, 0) + " s"
-                               : "whole sequences";
-  auto seq_header = [&](const std::vector<std::string>& seqs, std::ostringstream& t, const std::string& first,
-                        const std::string& last) {
+  const std::string span =
+      plan_.duration_s > 0
+          ? Fixed(plan_.duration_s, 0) + " s segments starting at " + Fixed(plan_.start_s, 0) + " s"
+          : "whole sequences";
+  auto seq_header = [&](const std::vector<std::string>& seqs, std::ostringstream& t,
+                        const std::string& first, const std::string& last) {
     t << "| " << first << " |";
     for (const std::string& s : seqs) t << " " << s << " |";
     t << " " << last << " |\n|---|";
@@ -927,10 +1003,12 @@ Status PaperEval::Report() {
 
   // ---- Table I -------------------------------------------------------------
   std::ostringstream t1;
-  t1 << "### Table I: descriptors (map rendered at 1/3 resolution, upscaled with FSRCNN x3; renderer_mesh map)\n\n"
+  t1 << "### Table I: descriptors (map rendered at 1/3 resolution, upscaled with FSRCNN x3; "
+        "renderer_mesh map)\n\n"
      << "ATE as rotation deg / position cm (RMSE, align none), " << span << "; "
-     << (plan_.descriptors.empty() ? std::string("no descriptor")
-                                   : DescribeMapPreset(presets_["table1_" + plan_.descriptors.front()]))
+     << (plan_.descriptors.empty()
+             ? std::string("no descriptor")
+             : DescribeMapPreset(presets_["table1_" + plan_.descriptors.front()]))
      << " (presets/table1_*.yaml). ✗ marks a failure as in the paper (ATE over 5 deg or 10 cm). "
      << "ms per extraction = the median describe time of a map update (live + rendered image) / 2; "
      << "matches and inliers per applied update, averaged over the sequences.";
@@ -945,7 +1023,8 @@ Status PaperEval::Report() {
     }
     if (jobs_max > 1) {
       t1 << " These runs ran up to " << jobs_max << " steps at once on the " << machine.cores
-         << " cores (--jobs), so their ms are those of a loaded machine (see Table III for timings run alone).";
+         << " cores (--jobs), so their ms are those of a loaded machine (see Table III for timings "
+            "run alone).";
     }
     t1 << "\n\n";
   }
@@ -976,24 +1055,31 @@ Status PaperEval::Report() {
         return s / v.size();
       };
       t1 << "| " << d << " | " << Fixed(mean(ms), 1) << " | " << Fixed(mean(matches), 1) << " | "
-         << Fixed(mean(inliers), 1) << " |" << cells << " " << AverageCell(reps, plan_.table1_sequences.size())
-         << " |\n";
-      results["table1"][d] = {{"ms_per_extraction", mean(ms)}, {"matches_per_update", mean(matches)},
+         << Fixed(mean(inliers), 1) << " |" << cells << " "
+         << AverageCell(reps, plan_.table1_sequences.size()) << " |\n";
+      results["table1"][d] = {{"ms_per_extraction", mean(ms)},
+                              {"matches_per_update", mean(matches)},
                               {"inliers_per_update", mean(inliers)}};
     }
   }
 
   // ---- Table II ------------------------------------------------------------
   std::ostringstream t2;
-  const std::string depth_map = HaveNerf() ? "renderer_nerf" : "renderer_mesh (no --nerf-map given)";
+  const std::string depth_map =
+      HaveNerf() ? "renderer_nerf" : "renderer_mesh (no --nerf-map given)";
   const std::string map_span =
-      plan_.duration_s > 0 ? ", " + Fixed(plan_.duration_s, 0) + " s from " + Fixed(plan_.map_start_s, 0) + " s" : "";
+      plan_.duration_s > 0
+          ? ", " + Fixed(plan_.duration_s, 0) + " s from " + Fixed(plan_.map_start_s, 0) + " s"
+          : "";
   t2 << "### Table II: ATE per sequence (rotation deg / position cm, RMSE)\n\n"
      << "Map from the simulated " << plan_.map_sequence << " (default scene, 424x240" << map_span
      << ", ground-truth keyframe poses, " << plan_.keyframe_target << " keyframes wanted), "
-     << "localization with --init gt on " << span << ", evaluated with align none (the map frame is the "
-     << "simulator's world); VIO only also with posyaw. Map updates (the shipped ar_table_map preset, "
-     << "presets/map_sync.yaml): " << DescribeMapPreset(presets_["map_sync"]) << ". ✗: ATE over 5 deg or 10 cm.\n\n";
+     << "localization with --init gt on " << span
+     << ", evaluated with align none (the map frame is the "
+     << "simulator's world); VIO only also with posyaw. Map updates (the shipped ar_table_map "
+        "preset, "
+     << "presets/map_sync.yaml): " << DescribeMapPreset(presets_["map_sync"])
+     << ". ✗: ATE over 5 deg or 10 cm.\n\n";
   seq_header(plan_.sequences, t2, "Method", "Average");
   auto table2_row = [&](const std::string& label, const std::string& method, bool posyaw) {
     t2 << "| " << label << " |";
@@ -1043,15 +1129,19 @@ Status PaperEval::Report() {
       }
     }
     const double fr = evaluated > 0 ? 100.0 * (evaluated - succeeded) / evaluated : NAN;
-    std::string avg = reps.size() == plan_.sequences.size() ? AverageCell(reps, reps.size()) : "n/a";
+    std::string avg =
+        reps.size() == plan_.sequences.size() ? AverageCell(reps, reps.size()) : "n/a";
     t2 << " " << avg << ", fail " << Fixed(fr, 0) << " % |\n";
     results["table2"]["reloc_failure_rate_percent"] = fr;
   }
-  t2 << "\nSingle-shot relocalization: for every " << plan_.reloc_every << "th frame, the 3 keyframes of the "
+  t2 << "\nSingle-shot relocalization: for every " << plan_.reloc_every
+     << "th frame, the 3 keyframes of the "
      << "keyframe map nearest to the VIO estimate, RGB + depth rendered at their poses with "
      << (HaveNerf() ? "renderer_nerf" : "renderer_mesh") << ", ORB matches, the rendered keypoints "
-     << "back-projected with the depth, cv::solvePnPRansac, the best of the three kept. ATE over the "
-     << "successful frames; a frame fails with no solution, < 15 inliers, or an error over 10 cm / 5 deg "
+     << "back-projected with the depth, cv::solvePnPRansac, the best of the three kept. ATE over "
+        "the "
+     << "successful frames; a frame fails with no solution, < 15 inliers, or an error over 10 cm / "
+        "5 deg "
      << "(then it is not in the ATE).\n";
   // Issue 4 acceptance figures.
   {
@@ -1075,10 +1165,11 @@ Status PaperEval::Report() {
         deg += mesh_deg[i] / mesh_deg.size();
         worst = std::max(worst, ratio[i]);
       }
-      t2 << "\nIssue 4 check (mesh oracle): average ATE " << Fixed(cm, 2) << " cm / " << Fixed(deg, 3)
+      t2 << "\nIssue 4 check (mesh oracle): average ATE " << Fixed(cm, 2) << " cm / "
+         << Fixed(deg, 3)
          << " deg (target <= 1.0 cm, <= 0.3 deg): " << (cm <= 1.0 && deg <= 0.3 ? "met" : "NOT met")
-         << "; worst ratio to VIO-only (align none) " << Fixed(worst, 3) << " (target <= 1/3): "
-         << (worst <= 1.0 / 3.0 ? "met" : "NOT met") << ".\n";
+         << "; worst ratio to VIO-only (align none) " << Fixed(worst, 3)
+         << " (target <= 1/3): " << (worst <= 1.0 / 3.0 ? "met" : "NOT met") << ".\n";
       results["issue4"]["mesh_avg_cm"] = cm;
       results["issue4"]["mesh_avg_deg"] = deg;
       results["issue4"]["mesh_worst_ratio_to_vio"] = worst;
@@ -1104,9 +1195,10 @@ Status PaperEval::Report() {
     }
     if (!first.empty() && !last.empty()) {
       const eval::ErrorStats a = eval::ComputeErrorStats(first), b = eval::ComputeErrorStats(last);
-      t2 << "Bounded error (mesh oracle): RPE at " << Fixed(last_len, 1) << " m " << Fixed(b.rmse, 2)
-         << " cm vs at " << Fixed(plan_.rpe_segments_m.front(), 1) << " m " << Fixed(a.rmse, 2) << " cm (ratio "
-         << Fixed(b.rmse / a.rmse, 2) << ", issue 4 target at 8 m vs 1 m: <= 1.5).\n";
+      t2 << "Bounded error (mesh oracle): RPE at " << Fixed(last_len, 1) << " m "
+         << Fixed(b.rmse, 2) << " cm vs at " << Fixed(plan_.rpe_segments_m.front(), 1) << " m "
+         << Fixed(a.rmse, 2) << " cm (ratio " << Fixed(b.rmse / a.rmse, 2)
+         << ", issue 4 target at 8 m vs 1 m: <= 1.5).\n";
       results["issue4"]["rpe_ratio"] = b.rmse / a.rmse;
       results["issue4"]["rpe_ratio_lengths_m"] = {plan_.rpe_segments_m.front(), last_len};
     }
@@ -1116,11 +1208,14 @@ Status PaperEval::Report() {
   std::ostringstream t3;
   t3 << "### Table III: time per step, mean (median) ms per image, wall clock\n\n"
      << "Machine: " << machine.arch << ", " << machine.cpu << ", " << machine.cores
-     << " cores (std::thread::hardware_concurrency), " << machine.kernel << ". Load average at the report: "
-     << loadavg << " (the machine is shared: see the per-run load averages in runs/*/*.meta.json). "
+     << " cores (std::thread::hardware_concurrency), " << machine.kernel
+     << ". Load average at the report: " << loadavg
+     << " (the machine is shared: see the per-run load averages in runs/*/*.meta.json). "
      << "Pooled over the localization sequences (means weighted by images, medians = median of the "
-     << "per-sequence medians). Map steps are per map update job (synchronous runs: on the VIO thread; "
-     << "async: on the worker thread). Update = the MSCKF/SLAM update + the map update in the filter. "
+     << "per-sequence medians). Map steps are per map update job (synchronous runs: on the VIO "
+        "thread; "
+     << "async: on the worker thread). Update = the MSCKF/SLAM update + the map update in the "
+        "filter. "
      << "Total (VIO thread) = the estimator thread's time per image including the map updates it "
      << "applied.\n\n";
   struct Col {
@@ -1132,7 +1227,9 @@ Status PaperEval::Report() {
   cols.push_back({"NeRF-VINS mesh", "mesh", plan_.sequences});
   cols.push_back({"Keyframe", "keyframe", plan_.sequences});
   cols.push_back({"Depth-aided", "depth", plan_.sequences});
-  cols.push_back({"NeRF-VINS mesh, async (" + plan_.sequences.front() + ")", "async_mesh", {plan_.sequences.front()}});
+  cols.push_back({"NeRF-VINS mesh, async (" + plan_.sequences.front() + ")",
+                  "async_mesh",
+                  {plan_.sequences.front()}});
   t3 << "| Step |";
   for (const Col& c : cols) t3 << " " << c.label << " |";
   t3 << "\n|---|";
@@ -1155,21 +1252,30 @@ Status PaperEval::Report() {
       {"Tracking", [&](const Col& c) { return pooled(c, "wall", "tracking"); }, "tracking"},
       {"Rendering", [&](const Col& c) { return pooled(c, "map", "render"); }, "rendering"},
       {"Upsampling", [&](const Col& c) { return pooled(c, "map", "upsample"); }, "upsampling"},
-      {"Descriptor extraction (2 images)", [&](const Col& c) { return pooled(c, "map", "describe"); }, "describe"},
-      {"Local matching (+ geometric check)", [&](const Col& c) { return pooled(c, "map", "match"); }, "match"},
+      {"Descriptor extraction (2 images)",
+       [&](const Col& c) { return pooled(c, "map", "describe"); }, "describe"},
+      {"Local matching (+ geometric check)",
+       [&](const Col& c) { return pooled(c, "map", "match"); }, "match"},
       {"Update (filter; sum of the two medians)",
-       [&](const Col& c) { return Sum(pooled(c, "wall", "update"), pooled(c, "map", "map_update")); }, "update"},
-      {"Total (VIO thread)", [&](const Col& c) { return pooled(c, "wall", "vio_thread"); }, "total_vio_thread"},
-      {"Total (VIO thread, CPU time)", [&](const Col& c) { return pooled(c, "cpu", "vio_thread"); }, "total_vio_thread_cpu"},
-      {"Map job (render to match)", [&](const Col& c) { return pooled(c, "map", "job"); }, "map_job"},
+       [&](const Col& c) {
+         return Sum(pooled(c, "wall", "update"), pooled(c, "map", "map_update"));
+       },
+       "update"},
+      {"Total (VIO thread)", [&](const Col& c) { return pooled(c, "wall", "vio_thread"); },
+       "total_vio_thread"},
+      {"Total (VIO thread, CPU time)", [&](const Col& c) { return pooled(c, "cpu", "vio_thread"); },
+       "total_vio_thread_cpu"},
+      {"Map job (render to match)", [&](const Col& c) { return pooled(c, "map", "job"); },
+       "map_job"},
   };
   for (const Row& row : rows) {
     t3 << "| " << row.label << " |";
     for (const Col& c : cols) {
       const Stage s = row.f(c);
       t3 << " " << StageCell(s) << " |";
-      results["table3"][c.method][row.json_key] = {{"mean_ms", std::isfinite(s.mean) ? json(s.mean) : json(nullptr)},
-                                                   {"median_ms", std::isfinite(s.median) ? json(s.median) : json(nullptr)}};
+      results["table3"][c.method][row.json_key] = {
+          {"mean_ms", std::isfinite(s.mean) ? json(s.mean) : json(nullptr)},
+          {"median_ms", std::isfinite(s.median) ? json(s.median) : json(nullptr)}};
     }
     t3 << "\n";
   }
@@ -1181,18 +1287,21 @@ Status PaperEval::Report() {
       const double mv = JsonNum(v->timing, {"stages_ms", "wall", "vio_thread", "median"});
       const double ca = JsonNum(a->timing, {"stages_ms", "cpu", "vio_thread", "median"});
       const double cv = JsonNum(v->timing, {"stages_ms", "cpu", "vio_thread", "median"});
-      t3 << "\nReal time (" << plan_.sequences.front() << ", mesh + orb, worker thread): median VIO-thread ms "
-         << Fixed(ma, 2) << " vs VIO only " << Fixed(mv, 2) << " (" << Signed(100.0 * (ma / mv - 1.0))
-         << " %; CPU time " << Fixed(ca, 2) << " vs " << Fixed(cv, 2) << ", " << Signed(100.0 * (ca / cv - 1.0))
+      t3 << "\nReal time (" << plan_.sequences.front()
+         << ", mesh + orb, worker thread): median VIO-thread ms " << Fixed(ma, 2) << " vs VIO only "
+         << Fixed(mv, 2) << " (" << Signed(100.0 * (ma / mv - 1.0)) << " %; CPU time "
+         << Fixed(ca, 2) << " vs " << Fixed(cv, 2) << ", " << Signed(100.0 * (ca / cv - 1.0))
          << " %; issue 4 target: within 10 %). Map updates applied at "
          << Fixed(JsonNum(a->timing, {"map", "rate_hz"}), 2) << " Hz (submitted "
          << Fixed(JsonNum(a->timing, {"map", "submitted"}), 0) << ", applied "
          << Fixed(JsonNum(a->timing, {"map", "applied"}), 0) << ", dropped "
          << Fixed(JsonNum(a->timing, {"map", "dropped"}), 0) << ", stale "
-         << Fixed(JsonNum(a->timing, {"map", "stale"}), 0) << "); its ATE "
-         << AteCell(*a->none) << " deg / cm.\n";
-      results["realtime"] = {{"vio_thread_median_ms_map_async", ma}, {"vio_thread_median_ms_vio", mv},
-                             {"vio_thread_median_cpu_ms_map_async", ca}, {"vio_thread_median_cpu_ms_vio", cv},
+         << Fixed(JsonNum(a->timing, {"map", "stale"}), 0) << "); its ATE " << AteCell(*a->none)
+         << " deg / cm.\n";
+      results["realtime"] = {{"vio_thread_median_ms_map_async", ma},
+                             {"vio_thread_median_ms_vio", mv},
+                             {"vio_thread_median_cpu_ms_map_async", ca},
+                             {"vio_thread_median_cpu_ms_vio", cv},
                              {"map_rate_hz", JsonNum(a->timing, {"map", "rate_hz"})}};
     }
   }
@@ -1200,8 +1309,10 @@ Status PaperEval::Report() {
   // ---- Table IV ------------------------------------------------------------
   std::ostringstream t4;
   t4 << "### Table IV: environment change (map from the default scene; " << kEnvSequence
-     << " simulated with another scene)\n\nATE rotation deg / position cm (RMSE, align none), " << span
-     << ". The default column repeats Table II. The last row gives the share of frames whose image differs "
+     << " simulated with another scene)\n\nATE rotation deg / position cm (RMSE, align none), "
+     << span
+     << ". The default column repeats Table II. The last row gives the share of frames whose image "
+        "differs "
      << "from the default scene's (a change the camera never sees cannot affect the result).\n\n"
      << "| Method | default | whiteboard | table_moved |\n|---|---|---|---|\n";
   std::vector<std::pair<std::string, std::string>> env_methods = {{"VIO only", "vio"}};
@@ -1215,13 +1326,16 @@ Status PaperEval::Report() {
     }
     t4 << "\n";
   }
-  if (!HaveNerf()) t4 << "| NeRF-VINS, renderer_nerf | not run: no --nerf-map | not run: no --nerf-map | not run: no --nerf-map |\n";
+  if (!HaveNerf())
+    t4 << "| NeRF-VINS, renderer_nerf | not run: no --nerf-map | not run: no --nerf-map | not run: "
+          "no --nerf-map |\n";
   // How much of the segment sees the change: frames whose image differs from
   // the default-scene frame of the same stamp (every 5th frame compared).
   t4 << "| Frames showing the change | - |";
   for (const char* scene : {"whiteboard", "table_moved"}) {
     const fs::path a = fs::path(DatasetDir(kEnvSequence)) / "mav0" / "cam0" / "data";
-    const fs::path b = fs::path(DatasetDir(std::string(kEnvSequence) + "_" + scene)) / "mav0" / "cam0" / "data";
+    const fs::path b =
+        fs::path(DatasetDir(std::string(kEnvSequence) + "_" + scene)) / "mav0" / "cam0" / "data";
     int compared = 0, differ = 0, k = 0;
     std::error_code ec;
     if (fs::is_directory(a, ec) && fs::is_directory(b, ec)) {
@@ -1231,8 +1345,10 @@ Status PaperEval::Report() {
       for (const fs::path& f : files) {
         if (k++ % 5 != 0 || !fs::exists(b / f)) continue;
         std::ifstream fa(a / f, std::ios::binary), fb(b / f, std::ios::binary);
-        const std::string da((std::istreambuf_iterator<char>(fa)), std::istreambuf_iterator<char>());
-        const std::string db((std::istreambuf_iterator<char>(fb)), std::istreambuf_iterator<char>());
+        const std::string da((std::istreambuf_iterator<char>(fa)),
+                             std::istreambuf_iterator<char>());
+        const std::string db((std::istreambuf_iterator<char>(fb)),
+                             std::istreambuf_iterator<char>());
         ++compared;
         if (da != db) ++differ;
       }
@@ -1272,7 +1388,8 @@ Status PaperEval::Report() {
   std::vector<eval::BoxplotSeries> box_t, box_r;
   std::vector<std::string> groups;
   for (double L : plan_.rpe_segments_m) groups.push_back(Fixed(L, L < 1 ? 1 : 0) + " m");
-  auto add_method = [&](const std::string& label, const std::string& method, const std::vector<std::string>& seqs) {
+  auto add_method = [&](const std::string& label, const std::string& method,
+                        const std::vector<std::string>& seqs) {
     std::vector<double> errs;
     eval::BoxplotSeries bt{label, std::vector<std::vector<double>>(groups.size())};
     eval::BoxplotSeries br{label, std::vector<std::vector<double>>(groups.size())};
@@ -1319,7 +1436,8 @@ Status PaperEval::Report() {
   std::vector<eval::RecallCurve> curves;
   {
     const std::vector<double> thresholds = thresholds_for(recall_errs);
-    for (const auto& [label, e] : recall_errs) curves.push_back({label, thresholds, eval::RecallPercent(e, thresholds)});
+    for (const auto& [label, e] : recall_errs)
+      curves.push_back({label, thresholds, eval::RecallPercent(e, thresholds)});
   }
   std::vector<std::string> figures;
   auto note = [&](const Status& s, const std::string& name) {
@@ -1331,14 +1449,18 @@ Status PaperEval::Report() {
   };
   if (!curves.empty()) {
     eval::PlotOptions po;
-    po.title = "Recall: % of poses within a position error (align none, " + std::string(EvalModeName(o_.mode)) + ")";
-    note(eval::WriteRecallPlot((out_ / "figures" / "recall.png").string(), curves, po), "figures/recall.png");
+    po.title = "Recall: % of poses within a position error (align none, " +
+               std::string(EvalModeName(o_.mode)) + ")";
+    note(eval::WriteRecallPlot((out_ / "figures" / "recall.png").string(), curves, po),
+         "figures/recall.png");
     po.title = "RPE translation per segment length (align none)";
     po.y_label = "translation error [cm]";
-    note(eval::WriteBoxplot((out_ / "figures" / "rpe_trans.png").string(), groups, box_t, po), "figures/rpe_trans.png");
+    note(eval::WriteBoxplot((out_ / "figures" / "rpe_trans.png").string(), groups, box_t, po),
+         "figures/rpe_trans.png");
     po.title = "RPE rotation per segment length (align none)";
     po.y_label = "rotation error [deg]";
-    note(eval::WriteBoxplot((out_ / "figures" / "rpe_rot.png").string(), groups, box_r, po), "figures/rpe_rot.png");
+    note(eval::WriteBoxplot((out_ / "figures" / "rpe_rot.png").string(), groups, box_r, po),
+         "figures/rpe_rot.png");
   }
   {
     std::vector<std::pair<std::string, std::vector<double>>> e1;
@@ -1346,23 +1468,27 @@ Status PaperEval::Report() {
       std::vector<double> errs;
       for (const std::string& s : plan_.table1_sequences) {
         const RunRecord* r = get("table1_" + d, s);
-        if (r && r->have) errs.insert(errs.end(), r->none->trans_err_cm.begin(), r->none->trans_err_cm.end());
+        if (r && r->have)
+          errs.insert(errs.end(), r->none->trans_err_cm.begin(), r->none->trans_err_cm.end());
       }
       if (!errs.empty()) e1.push_back({d, errs});
     }
     std::vector<eval::RecallCurve> c1;
     const std::vector<double> thresholds = thresholds_for(e1);
-    for (const auto& [label, e] : e1) c1.push_back({label, thresholds, eval::RecallPercent(e, thresholds)});
+    for (const auto& [label, e] : e1)
+      c1.push_back({label, thresholds, eval::RecallPercent(e, thresholds)});
     if (!c1.empty()) {
       eval::PlotOptions po;
       po.title = "Table I descriptors: recall (1/3 render + FSRCNN, mesh map)";
-      note(eval::WriteRecallPlot((out_ / "figures" / "recall_table1.png").string(), c1, po), "figures/recall_table1.png");
+      note(eval::WriteRecallPlot((out_ / "figures" / "recall_table1.png").string(), c1, po),
+           "figures/recall_table1.png");
     }
   }
   for (const char* m : {"vio", "mesh", "nerf"}) {
     const RunRecord* r = get(m, plan_.sequences.front());
     if (!(r && r->have)) continue;
-    const std::string name = std::string("figures/trajectory_") + m + "_" + plan_.sequences.front() + ".png";
+    const std::string name =
+        std::string("figures/trajectory_") + m + "_" + plan_.sequences.front() + ".png";
     note(eval::WriteTrajectoryPlot((out_ / name).string(), *r->none), name);
   }
 
@@ -1377,12 +1503,14 @@ Status PaperEval::Report() {
   results["seconds_this_call"] = Elapsed();
   {
     std::ofstream f(out_ / "results.json");
-    if (!f) return InvalidArgumentError((out_ / "results.json").string() + ": cannot open for writing");
+    if (!f)
+      return InvalidArgumentError((out_ / "results.json").string() + ": cannot open for writing");
     f << results.dump(2, ' ', false, json::error_handler_t::replace) << "\n";
   }
   std::ostringstream rd;
   rd << "# paper_eval results (" << EvalModeName(o_.mode) << ")\n\n"
-     << "- commit: `" << commit << "`" << (dirty ? " (with uncommitted changes in the working tree)" : "") << "\n"
+     << "- commit: `" << commit << "`"
+     << (dirty ? " (with uncommitted changes in the working tree)" : "") << "\n"
      << "- machine: " << machine.arch << ", " << machine.cpu << ", " << machine.cores << " cores, "
      << machine.kernel << "; load average at the report " << loadavg << "\n"
      << "- protocol: map from the simulated " << plan_.map_sequence << ", localization on";
@@ -1393,10 +1521,12 @@ Status PaperEval::Report() {
     rd << "- the step outputs come from these calls (calls.json):\n";
     for (const json& c : *calls) {
       rd << "  - " << c.value("started_utc", "?") << ", " << c.value("mode", "?") << ", commit `"
-         << c.value("commit", "?") << "`" << (c.value("commit_dirty", false) ? " (dirty)" : "") << ": "
-         << c.value("steps_run", 0) << " steps run, " << c.value("steps_skipped", 0) << " skipped, "
-         << c.value("steps_failed", 0) << " failed in " << Fixed(c.value("seconds", 0.0), 0) << " s, load average "
-         << c.value("loadavg_start", "?") << " at the start, " << c.value("loadavg_end", "?") << " at the end\n";
+         << c.value("commit", "?") << "`" << (c.value("commit_dirty", false) ? " (dirty)" : "")
+         << ": " << c.value("steps_run", 0) << " steps run, " << c.value("steps_skipped", 0)
+         << " skipped, " << c.value("steps_failed", 0) << " failed in "
+         << Fixed(c.value("seconds", 0.0), 0) << " s, load average "
+         << c.value("loadavg_start", "?") << " at the start, " << c.value("loadavg_end", "?")
+         << " at the end\n";
     }
   }
   if (!NerfMap().empty()) rd << "- NeRF map: " << NerfMap() << "\n";
@@ -1404,12 +1534,18 @@ Status PaperEval::Report() {
     rd << "\n## Failed steps\n\n";
     for (const std::string& f : summary_.failures) rd << "- " << f << "\n";
   }
-  rd << "\n" << t1.str() << "\n" << t2.str() << "\n" << t3.str() << "\n" << t4.str() << "\n## Figures\n\n";
+  rd << "\n"
+     << t1.str() << "\n"
+     << t2.str() << "\n"
+     << t3.str() << "\n"
+     << t4.str() << "\n## Figures\n\n";
   for (const std::string& f : figures) rd << "- [" << f << "](" << f << ")\n";
-  rd << "\nAll numbers: results.json. Per run: runs/<method>/<dataset>.{txt,timing.json,eval_none.json,log}; "
+  rd << "\nAll numbers: results.json. Per run: "
+        "runs/<method>/<dataset>.{txt,timing.json,eval_none.json,log}; "
      << "presets in presets/.\n";
   NV_RETURN_IF_ERROR(WriteText(out_ / "README.md", rd.str()));
-  log_ << "tables: " << (out_ / "table1.md").string() << " .. table4.md, " << (out_ / "README.md").string() << "\n";
+  log_ << "tables: " << (out_ / "table1.md").string() << " .. table4.md, "
+       << (out_ / "README.md").string() << "\n";
   return Status::Ok();
 }
 
@@ -1419,7 +1555,8 @@ Result<PaperEvalSummary> PaperEval::Run() {
   std::error_code ec;
   fs::create_directories(out_ / "sim", ec);
   fs::create_directories(out_ / "maps", ec);
-  if (ec) return InvalidArgumentError(o_.out_dir + ": cannot create the output folder: " + ec.message());
+  if (ec)
+    return InvalidArgumentError(o_.out_dir + ": cannot create the output folder: " + ec.message());
   const MachineInfo m = GetMachine();
   log_ << "paper_eval (" << EvalModeName(o_.mode) << ") -> " << fs::absolute(out_).string() << "\n"
        << "shared data " << shared_ << ", machine " << m.arch << " / " << m.cpu << " / " << m.cores
@@ -1434,10 +1571,17 @@ Result<PaperEvalSummary> PaperEval::Run() {
     const std::string commit = GitCommit(source_, &dirty);
     json calls = json::array();
     if (Result<json> old = ReadJson(out_ / "calls.json"); old.ok() && old->is_array()) calls = *old;
-    calls.push_back({{"started_utc", started}, {"commit", commit}, {"commit_dirty", dirty},
-                     {"mode", EvalModeName(o_.mode)}, {"jobs", o_.jobs}, {"steps_run", summary_.steps_run},
-                     {"steps_skipped", summary_.steps_skipped}, {"steps_failed", summary_.steps_failed},
-                     {"seconds", Elapsed()}, {"loadavg_start", load_start}, {"loadavg_end", ReadLoadAvg()}});
+    calls.push_back({{"started_utc", started},
+                     {"commit", commit},
+                     {"commit_dirty", dirty},
+                     {"mode", EvalModeName(o_.mode)},
+                     {"jobs", o_.jobs},
+                     {"steps_run", summary_.steps_run},
+                     {"steps_skipped", summary_.steps_skipped},
+                     {"steps_failed", summary_.steps_failed},
+                     {"seconds", Elapsed()},
+                     {"loadavg_start", load_start},
+                     {"loadavg_end", ReadLoadAvg()}});
     NV_RETURN_IF_ERROR(WriteText(out_ / "calls.json", calls.dump(2) + "\n"));
   }
   log_ << "[report] " << Clock(Elapsed()) << " tables and figures\n";

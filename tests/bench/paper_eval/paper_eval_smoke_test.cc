@@ -52,8 +52,9 @@ TEST(PaperEvalSmokeTest, WritesTablesWithNumbersAndResumes) {
   NV_REQUIRE_SHARED(traj, "data/trajectories/ar_table_02.txt");
   NV_REQUIRE_SHARED(fsrcnn, "models/fsrcnn/FSRCNN_x3.pb");
   const std::string out = nerfvins::testkit::MakeTempDir("paper_eval_smoke");
-  const std::string cmd = std::string(NERFVINS_PAPER_EVAL_EXE) + " --smoke --out " + out + " --shared " +
-                          nerfvins::testkit::SharedDir() + " --plugin-dir " + nerfvins::testkit::PluginDir();
+  const std::string cmd = std::string(NERFVINS_PAPER_EVAL_EXE) + " --smoke --out " + out +
+                          " --shared " + nerfvins::testkit::SharedDir() + " --plugin-dir " +
+                          nerfvins::testkit::PluginDir();
   std::string log;
   ASSERT_EQ(RunCommand(cmd + " --jobs 2", &log), 0) << log;
   EXPECT_NE(log.find("[ 1/"), std::string::npos) << "a progress line per step\n" << log;
@@ -62,9 +63,10 @@ TEST(PaperEvalSmokeTest, WritesTablesWithNumbersAndResumes) {
   EXPECT_NE(log.find("run async_mesh ar_table_02 (alone) ..."), std::string::npos) << log;
   EXPECT_NE(log.find("run table1_orb ar_table_02 ..."), std::string::npos) << log;
 
-  for (const char* f : {"table1.md", "table2.md", "table3.md", "table4.md", "README.md", "results.json",
-                        "figures/recall.png", "figures/rpe_trans.png", "figures/rpe_rot.png",
-                        "presets/map_sync.yaml", "presets/table1_orb.yaml"}) {
+  for (const char* f :
+       {"table1.md", "table2.md", "table3.md", "table4.md", "README.md", "results.json",
+        "figures/recall.png", "figures/rpe_trans.png", "figures/rpe_rot.png",
+        "presets/map_sync.yaml", "presets/table1_orb.yaml"}) {
     EXPECT_TRUE(fs::exists(fs::path(out) / f)) << f;
   }
   const std::string t1 = ReadFile(fs::path(out) / "table1.md");
@@ -75,20 +77,23 @@ TEST(PaperEvalSmokeTest, WritesTablesWithNumbersAndResumes) {
     const std::string row = Row(t1, d);
     EXPECT_TRUE(std::regex_search(row, kAte)) << "Table I row " << d << ": " << row;
   }
-  for (const char* m : {"VIO only (align none)", "VIO only (align posyaw)", "NeRF-VINS, renderer_mesh",
-                        "Keyframe baseline", "Depth-aided", "Single-shot relocalization"}) {
+  for (const char* m :
+       {"VIO only (align none)", "VIO only (align posyaw)", "NeRF-VINS, renderer_mesh",
+        "Keyframe baseline", "Depth-aided", "Single-shot relocalization"}) {
     const std::string row = Row(t2, m);
     EXPECT_TRUE(std::regex_search(row, kAte)) << "Table II row " << m << ": " << row;
   }
   EXPECT_NE(Row(t2, "NeRF-VINS, renderer_nerf").find("not run: no --nerf-map"), std::string::npos);
-  for (const char* s : {"Tracking", "Rendering", "Descriptor extraction", "Local matching", "Update",
-                        "Total (VIO thread)"}) {
+  for (const char* s : {"Tracking", "Rendering", "Descriptor extraction", "Local matching",
+                        "Update", "Total (VIO thread)"}) {
     const std::string row = Row(t3, s);
-    EXPECT_TRUE(std::regex_search(row, std::regex(R"(\d+\.\d\d \(\d+\.\d\d\))"))) << "Table III " << s << ": " << row;
+    EXPECT_TRUE(std::regex_search(row, std::regex(R"(\d+\.\d\d \(\d+\.\d\d\))")))
+        << "Table III " << s << ": " << row;
   }
   EXPECT_NE(t3.find("cores"), std::string::npos);
   const std::string env = Row(t4, "NeRF-VINS, renderer_mesh");
-  EXPECT_EQ(std::distance(std::sregex_iterator(env.begin(), env.end(), kAte), std::sregex_iterator()), 3)
+  EXPECT_EQ(
+      std::distance(std::sregex_iterator(env.begin(), env.end(), kAte), std::sregex_iterator()), 3)
       << "Table IV: default, whiteboard, table_moved: " << env;
 
   // results.json: every number, and the mesh oracle beats VIO without alignment.
@@ -116,8 +121,9 @@ TEST(PaperEvalSmokeTest, WritesTablesWithNumbersAndResumes) {
 TEST(PaperEvalSmokeTest, JobsDoNotChangeTrajectories) {
   NV_REQUIRE_SHARED(traj, "data/trajectories/ar_table_02.txt");
   NV_REQUIRE_SHARED(fsrcnn, "models/fsrcnn/FSRCNN_x3.pb");
-  const std::string base = std::string(NERFVINS_PAPER_EVAL_EXE) + " --smoke --descriptors orb --shared " +
-                           nerfvins::testkit::SharedDir() + " --plugin-dir " + nerfvins::testkit::PluginDir();
+  const std::string base = std::string(NERFVINS_PAPER_EVAL_EXE) +
+                           " --smoke --descriptors orb --shared " + nerfvins::testkit::SharedDir() +
+                           " --plugin-dir " + nerfvins::testkit::PluginDir();
   const std::string one = nerfvins::testkit::MakeTempDir("paper_eval_jobs1");
   const std::string two = nerfvins::testkit::MakeTempDir("paper_eval_jobs2");
   std::string log1, log2;
@@ -125,7 +131,8 @@ TEST(PaperEvalSmokeTest, JobsDoNotChangeTrajectories) {
   ASSERT_EQ(RunCommand(base + " --jobs 2 --out " + two, &log2), 0) << log2;
   int compared = 0;
   for (const auto& e : fs::recursive_directory_iterator(fs::path(one) / "runs")) {
-    if (e.path().extension() != ".txt" || e.path().parent_path().filename() == "async_mesh") continue;
+    if (e.path().extension() != ".txt" || e.path().parent_path().filename() == "async_mesh")
+      continue;
     const fs::path other = fs::path(two) / fs::relative(e.path(), one);
     ASSERT_TRUE(fs::exists(other)) << other;
     const std::string a = ReadFile(e.path()), b = ReadFile(other);
@@ -139,7 +146,8 @@ TEST(PaperEvalSmokeTest, JobsDoNotChangeTrajectories) {
 TEST(PaperEvalSmokeTest, RejectsBadJobs) {
   const std::string out = nerfvins::testkit::MakeTempDir("paper_eval_badjobs");
   std::string log;
-  const int rc = RunCommand(std::string(NERFVINS_PAPER_EVAL_EXE) + " --smoke --jobs 0 --out " + out, &log);
+  const int rc =
+      RunCommand(std::string(NERFVINS_PAPER_EVAL_EXE) + " --smoke --jobs 0 --out " + out, &log);
   EXPECT_EQ(rc, 2) << log;
   EXPECT_NE(log.find("--jobs must be in [1, 64], got 0"), std::string::npos) << log;
 }
@@ -147,9 +155,9 @@ TEST(PaperEvalSmokeTest, RejectsBadJobs) {
 TEST(PaperEvalSmokeTest, ClearErrorForMissingSharedData) {
   const std::string out = nerfvins::testkit::MakeTempDir("paper_eval_noshared");
   std::string log;
-  const int rc = RunCommand(std::string(NERFVINS_PAPER_EVAL_EXE) + " --smoke --out " + out + " --shared " + out +
-                         "/nonexistent",
-                     &log);
+  const int rc = RunCommand(std::string(NERFVINS_PAPER_EVAL_EXE) + " --smoke --out " + out +
+                                " --shared " + out + "/nonexistent",
+                            &log);
   EXPECT_EQ(rc, 2) << log;
   EXPECT_NE(log.find("shared data folder was not found"), std::string::npos) << log;
 }

@@ -4,9 +4,9 @@
 #include <chrono>
 #include <cmath>
 #include <filesystem>
-#include <optional>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgcodecs.hpp>
+#include <optional>
 
 #include "server/estimator/map/matcher.h"
 #include "server/plugin_host/plugin_host.h"
@@ -18,19 +18,25 @@ namespace fs = std::filesystem;
 
 Status RelocOptions::Validate() const {
   if (dataset_dir.empty()) return InvalidArgumentError("reloc.dataset_dir is required");
-  if (vio_trajectory_path.empty()) return InvalidArgumentError("reloc.vio_trajectory_path is required");
+  if (vio_trajectory_path.empty())
+    return InvalidArgumentError("reloc.vio_trajectory_path is required");
   if (keyframe_map_dir.empty()) return InvalidArgumentError("reloc.keyframe_map_dir is required");
   if (render_map_dir.empty()) return InvalidArgumentError("reloc.render_map_dir is required");
-  if (renderer.empty() || descriptor.empty()) return InvalidArgumentError("reloc.renderer and reloc.descriptor are required");
-  if (every_n < 1) return InvalidArgumentError("reloc.every_n must be >= 1, got " + std::to_string(every_n));
-  if (k_nearest < 1) return InvalidArgumentError("reloc.k_nearest must be >= 1, got " + std::to_string(k_nearest));
-  if (!(max_angle_deg > 0 && max_angle_deg <= 180)) return InvalidArgumentError("reloc.max_angle_deg must be in (0, 180]");
+  if (renderer.empty() || descriptor.empty())
+    return InvalidArgumentError("reloc.renderer and reloc.descriptor are required");
+  if (every_n < 1)
+    return InvalidArgumentError("reloc.every_n must be >= 1, got " + std::to_string(every_n));
+  if (k_nearest < 1)
+    return InvalidArgumentError("reloc.k_nearest must be >= 1, got " + std::to_string(k_nearest));
+  if (!(max_angle_deg > 0 && max_angle_deg <= 180))
+    return InvalidArgumentError("reloc.max_angle_deg must be in (0, 180]");
   if (max_features < 1) return InvalidArgumentError("reloc.max_features must be >= 1");
   if (!(ratio > 0 && ratio <= 1)) return InvalidArgumentError("reloc.ratio must be in (0, 1]");
   if (!(ransac_reproj_px > 0)) return InvalidArgumentError("reloc.ransac_reproj_px must be > 0");
   if (ransac_iterations < 1) return InvalidArgumentError("reloc.ransac_iterations must be >= 1");
   if (min_inliers < 4) return InvalidArgumentError("reloc.min_inliers must be >= 4");
-  if (!(max_error_cm > 0) || !(max_error_deg > 0)) return InvalidArgumentError("reloc.max_error_* must be > 0");
+  if (!(max_error_cm > 0) || !(max_error_deg > 0))
+    return InvalidArgumentError("reloc.max_error_* must be > 0");
   return Status::Ok();
 }
 
@@ -54,7 +60,8 @@ std::optional<SE3d> VioAt(const std::vector<StampedPose>& vio, double t_s) {
                              [](const StampedPose& p, double t) { return p.t_s < t; });
   const StampedPose* best = nullptr;
   if (it != vio.end()) best = &*it;
-  if (it != vio.begin() && (!best || std::abs((it - 1)->t_s - t_s) < std::abs(best->t_s - t_s))) best = &*(it - 1);
+  if (it != vio.begin() && (!best || std::abs((it - 1)->t_s - t_s) < std::abs(best->t_s - t_s)))
+    best = &*(it - 1);
   if (!best || std::abs(best->t_s - t_s) > 2e-3) return std::nullopt;
   return best->T_world_body;
 }
@@ -85,12 +92,15 @@ Result<RelocResult> RunRelocBaseline(const RelocOptions& o) {
   AslReadOptions read;
   read.read_groundtruth = true;
   NV_ASSIGN_OR_RETURN(AslDataset data, ReadAslDataset(o.dataset_dir, read));
-  if (data.groundtruth.empty()) return InvalidArgumentError(o.dataset_dir + ": the baseline needs ground truth");
-  NV_ASSIGN_OR_RETURN(CameraCalibration calib,
-                      ReadKalibrCamchain((fs::path(o.dataset_dir) / "kalibr_imucam_chain.yaml").string()));
+  if (data.groundtruth.empty())
+    return InvalidArgumentError(o.dataset_dir + ": the baseline needs ground truth");
+  NV_ASSIGN_OR_RETURN(
+      CameraCalibration calib,
+      ReadKalibrCamchain((fs::path(o.dataset_dir) / "kalibr_imucam_chain.yaml").string()));
   NV_ASSIGN_OR_RETURN(std::vector<StampedPose> vio, ReadTumTrajectory(o.vio_trajectory_path));
   if (vio.empty()) return InvalidArgumentError(o.vio_trajectory_path + ": no poses");
-  std::sort(vio.begin(), vio.end(), [](const StampedPose& a, const StampedPose& b) { return a.t_s < b.t_s; });
+  std::sort(vio.begin(), vio.end(),
+            [](const StampedPose& a, const StampedPose& b) { return a.t_s < b.t_s; });
   const std::string tj = (fs::path(o.keyframe_map_dir) / "transforms.json").string();
   NV_ASSIGN_OR_RETURN(map::TransformsJson kf, map::ReadTransformsJson(tj));
   if (kf.frames.empty()) return InvalidArgumentError(tj + ": no keyframes");
@@ -99,7 +109,8 @@ Result<RelocResult> RunRelocBaseline(const RelocOptions& o) {
   host_options.search_dirs = o.plugin_dirs;
   NV_ASSIGN_OR_RETURN(PluginHost host, PluginHost::Create(host_options));
   NV_ASSIGN_OR_RETURN(std::unique_ptr<PluginRenderer> renderer, host.CreateRenderer(o.renderer));
-  NV_RETURN_IF_ERROR(renderer->LoadMap(o.render_map_dir).WithContext("reloc: renderer '" + o.renderer + "' load_map"));
+  NV_RETURN_IF_ERROR(renderer->LoadMap(o.render_map_dir)
+                         .WithContext("reloc: renderer '" + o.renderer + "' load_map"));
   NV_ASSIGN_OR_RETURN(std::unique_ptr<PluginDescriptorExtractor> descriptor,
                       host.CreateDescriptor(o.descriptor, o.descriptor_config));
 
@@ -148,7 +159,8 @@ Result<RelocResult> RunRelocBaseline(const RelocOptions& o) {
     if (!scored.empty()) {
       const cv::Mat live = cv::imread(rec.path, cv::IMREAD_GRAYSCALE);
       if (live.empty()) return DataLossError(rec.path + ": cannot read the image");
-      Result<FeatureSet> live_features = descriptor->DetectAndDescribe(live, cv::Mat(), o.max_features);
+      Result<FeatureSet> live_features =
+          descriptor->DetectAndDescribe(live, cv::Mat(), o.max_features);
       if (!live_features.ok()) return live_features.status().WithContext(rec.path + ": live image");
       std::string last_failure;
       for (const auto& [score, idx] : scored) {
@@ -160,12 +172,17 @@ Result<RelocResult> RunRelocBaseline(const RelocOptions& o) {
           continue;
         }
         if (view->depth.empty()) {
-          return FailedPreconditionError("reloc: renderer '" + o.renderer + "' returned no depth (the baseline needs depth)");
+          return FailedPreconditionError("reloc: renderer '" + o.renderer +
+                                         "' returned no depth (the baseline needs depth)");
         }
-        Result<FeatureSet> rendered = descriptor->DetectAndDescribe(view->rgb, cv::Mat(), o.max_features);
-        if (!rendered.ok()) return rendered.status().WithContext("reloc: rendered keyframe " + std::to_string(idx));
-        Result<std::vector<DescriptorMatch>> matches = MatchFeatures(*live_features, *rendered, mopts);
-        if (!matches.ok()) return matches.status().WithContext("reloc: matching keyframe " + std::to_string(idx));
+        Result<FeatureSet> rendered =
+            descriptor->DetectAndDescribe(view->rgb, cv::Mat(), o.max_features);
+        if (!rendered.ok())
+          return rendered.status().WithContext("reloc: rendered keyframe " + std::to_string(idx));
+        Result<std::vector<DescriptorMatch>> matches =
+            MatchFeatures(*live_features, *rendered, mopts);
+        if (!matches.ok())
+          return matches.status().WithContext("reloc: matching keyframe " + std::to_string(idx));
         std::vector<cv::Point3f> object;
         std::vector<cv::Point2f> image;
         for (const DescriptorMatch& m : *matches) {
@@ -191,8 +208,9 @@ Result<RelocResult> RunRelocBaseline(const RelocOptions& o) {
           std::vector<int> inliers;
           bool ok = false;
           try {
-            ok = cv::solvePnPRansac(object, image, K, cv::noArray(), rvec, tvec, false, o.ransac_iterations,
-                                    static_cast<float>(reproj), 0.999, inliers, cv::SOLVEPNP_EPNP);
+            ok = cv::solvePnPRansac(object, image, K, cv::noArray(), rvec, tvec, false,
+                                    o.ransac_iterations, static_cast<float>(reproj), 0.999, inliers,
+                                    cv::SOLVEPNP_EPNP);
           } catch (const cv::Exception&) {
             ok = false;
           }
@@ -253,7 +271,8 @@ Result<RelocResult> RunRelocBaseline(const RelocOptions& o) {
     } else {
       frame.failure = best.failure;
     }
-    frame.ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+    frame.ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     if (!scored.empty()) frame_ms.push_back(frame.ms);
     ++result.evaluated;
     if (frame.solved) ++result.solved;
@@ -269,13 +288,14 @@ Result<RelocResult> RunRelocBaseline(const RelocOptions& o) {
     result.frames.push_back(frame);
   }
   if (result.evaluated == 0) {
-    return InvalidArgumentError(o.dataset_dir + ": no image has both a VIO pose (" + o.vio_trajectory_path +
-                                ") and ground truth");
+    return InvalidArgumentError(o.dataset_dir + ": no image has both a VIO pose (" +
+                                o.vio_trajectory_path + ") and ground truth");
   }
   result.failure_rate = static_cast<double>(result.evaluated - result.succeeded) / result.evaluated;
   std::sort(frame_ms.begin(), frame_ms.end());
   const size_t n = frame_ms.size();
-  if (n > 0) result.median_ms = n % 2 ? frame_ms[n / 2] : 0.5 * (frame_ms[n / 2 - 1] + frame_ms[n / 2]);
+  if (n > 0)
+    result.median_ms = n % 2 ? frame_ms[n / 2] : 0.5 * (frame_ms[n / 2 - 1] + frame_ms[n / 2]);
   return result;
 }
 

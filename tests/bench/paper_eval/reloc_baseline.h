@@ -40,21 +40,22 @@ namespace nerfvins::bench {
 struct RelocOptions {
   std::string dataset_dir;          ///< ASL folder (mav0/, kalibr_imucam_chain.yaml). Required.
   std::string vio_trajectory_path;  ///< TUM IMU poses of a VIO run on the dataset. Required.
-  std::string keyframe_map_dir;     ///< map folder whose transforms.json gives the keyframes. Required.
-  std::string render_map_dir;       ///< map folder the renderer loads (mesh or nerf). Required.
-  std::string renderer = "mesh";    ///< renderer plugin; must return depth
-  std::string descriptor = "orb";   ///< descriptor plugin
-  std::string descriptor_config;    ///< its YAML ("" = defaults)
+  std::string
+      keyframe_map_dir;        ///< map folder whose transforms.json gives the keyframes. Required.
+  std::string render_map_dir;  ///< map folder the renderer loads (mesh or nerf). Required.
+  std::string renderer = "mesh";   ///< renderer plugin; must return depth
+  std::string descriptor = "orb";  ///< descriptor plugin
+  std::string descriptor_config;   ///< its YAML ("" = defaults)
   std::vector<std::string> plugin_dirs;
-  int every_n = 10;            ///< evaluate every n-th image, >= 1
-  int k_nearest = 3;           ///< keyframes tried per frame, >= 1
-  double max_angle_deg = 60;   ///< keyframe eligibility, (0, 180]
-  int max_features = 1000;     ///< per image, >= 1
-  double ratio = 0.8;          ///< matcher ratio test, (0, 1]
-  double ransac_reproj_px = 3.0;   ///< PnP RANSAC threshold, pixels, > 0
-  int ransac_iterations = 500;     ///< >= 1
-  int min_inliers = 15;            ///< fewer: the frame fails
-  double max_error_cm = 10.0;      ///< larger: the frame fails
+  int every_n = 10;               ///< evaluate every n-th image, >= 1
+  int k_nearest = 3;              ///< keyframes tried per frame, >= 1
+  double max_angle_deg = 60;      ///< keyframe eligibility, (0, 180]
+  int max_features = 1000;        ///< per image, >= 1
+  double ratio = 0.8;             ///< matcher ratio test, (0, 1]
+  double ransac_reproj_px = 3.0;  ///< PnP RANSAC threshold, pixels, > 0
+  int ransac_iterations = 500;    ///< >= 1
+  int min_inliers = 15;           ///< fewer: the frame fails
+  double max_error_cm = 10.0;     ///< larger: the frame fails
   double max_error_deg = 5.0;
 
   Status Validate() const;
@@ -63,17 +64,17 @@ struct RelocOptions {
 /// Why a frame failed ("" = success).
 struct RelocFrame {
   int64_t t_cam_ns = 0;
-  double t_imu_s = 0;     ///< stamp of the pose (IMU clock, like the VIO output)
-  bool solved = false;    ///< PnP gave a pose (maybe with too few inliers)
-  bool success = false;   ///< solved, >= min_inliers, error within bounds
-  std::string failure;    ///< "no keyframe" | "render" | "matching" | "pnp" | "inliers" | "error"
-  int keyframe = -1;      ///< index (transforms.json order) of the best keyframe
-  int matches = 0;        ///< of the best keyframe
+  double t_imu_s = 0;    ///< stamp of the pose (IMU clock, like the VIO output)
+  bool solved = false;   ///< PnP gave a pose (maybe with too few inliers)
+  bool success = false;  ///< solved, >= min_inliers, error within bounds
+  std::string failure;   ///< "no keyframe" | "render" | "matching" | "pnp" | "inliers" | "error"
+  int keyframe = -1;     ///< index (transforms.json order) of the best keyframe
+  int matches = 0;       ///< of the best keyframe
   int inliers = 0;
-  double err_cm = -1;     ///< vs ground truth (solved frames)
+  double err_cm = -1;  ///< vs ground truth (solved frames)
   double err_deg = -1;
-  double ms = 0;          ///< wall time of the whole frame (3 renders, 4 extractions, PnP)
-  SE3d T_world_imu;       ///< the solution (solved frames)
+  double ms = 0;     ///< wall time of the whole frame (3 renders, 4 extractions, PnP)
+  SE3d T_world_imu;  ///< the solution (solved frames)
 };
 
 struct RelocResult {
@@ -84,8 +85,8 @@ struct RelocResult {
   int fail_no_solution = 0;  ///< no keyframe / render / matching / pnp
   int fail_inliers = 0;
   int fail_error = 0;
-  double failure_rate = 0;   ///< (evaluated - succeeded) / evaluated
-  double median_ms = 0;      ///< per evaluated frame that had keyframes to try
+  double failure_rate = 0;  ///< (evaluated - succeeded) / evaluated
+  double median_ms = 0;     ///< per evaluated frame that had keyframes to try
   std::string renderer, descriptor;
   /// Successful frames only, as TUM poses (IMU, world).
   std::vector<StampedPose> SuccessfulPoses() const;

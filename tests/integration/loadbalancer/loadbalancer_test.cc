@@ -73,10 +73,11 @@ class LoadBalancerTest : public ::testing::Test {
     dir_ = testkit::MakeTempDir("loadbalancer");
     bin_ = testkit::BinDir();
     docker_ = testkit::SourceDir() + "/docker";
-    std::ofstream(dir_ + "/server.yaml") << "listen: \"127.0.0.1:0\"\n"
-                                            "log_level: info\n"
-                                            "shutdown_deadline_s: 2\n"
-                                            "plugins: {use_env_path: false, default_descriptor: \"\"}\n";
+    std::ofstream(dir_ + "/server.yaml")
+        << "listen: \"127.0.0.1:0\"\n"
+           "log_level: info\n"
+           "shutdown_deadline_s: 2\n"
+           "plugins: {use_env_path: false, default_descriptor: \"\"}\n";
   }
 
   void TearDown() override {
@@ -122,8 +123,13 @@ class LoadBalancerTest : public ::testing::Test {
       EXPECT_GT(port, 0);
       if (port <= 0) return false;
       lb_address_ = "127.0.0.1:" + std::to_string(port);
-      std::vector<std::string> args = {docker_ + "/nginx/render-nginx-conf.sh", "--listen", lb_address_,
-                                       "--runtime-dir", runtime, "--workers", "1"};
+      std::vector<std::string> args = {docker_ + "/nginx/render-nginx-conf.sh",
+                                       "--listen",
+                                       lb_address_,
+                                       "--runtime-dir",
+                                       runtime,
+                                       "--workers",
+                                       "1"};
       for (const ServerProcess& s : servers_) {
         args.push_back("--backend");
         args.push_back(s.address);
@@ -134,11 +140,13 @@ class LoadBalancerTest : public ::testing::Test {
       if (rc != 0) return false;
       std::ofstream(runtime + "/nginx.conf") << conf;
       std::string test_out;
-      const int t = RunCommand(kNginx, {"-t", "-p", runtime, "-c", runtime + "/nginx.conf"}, &test_out);
+      const int t =
+          RunCommand(kNginx, {"-t", "-p", runtime, "-c", runtime + "/nginx.conf"}, &test_out);
       EXPECT_EQ(t, 0) << "nginx -t rejects the rendered config:\n" << test_out << "\n" << conf;
       if (t != 0) return false;
-      nginx_ = std::make_unique<Subprocess>(kNginx, std::vector<std::string>{"-p", runtime, "-c", runtime + "/nginx.conf"},
-                                            dir_ + "/nginx.log");
+      nginx_ = std::make_unique<Subprocess>(
+          kNginx, std::vector<std::string>{"-p", runtime, "-c", runtime + "/nginx.conf"},
+          dir_ + "/nginx.log");
       // Ready when a gRPC health check through nginx reaches a replica.
       health_probe::HealthProbeOptions ho;
       ho.address = lb_address_;
@@ -153,7 +161,8 @@ class LoadBalancerTest : public ::testing::Test {
       const std::string log = nginx_->Log() + ReadFileText(runtime + "/error.log");
       nginx_.reset();
       if (code >= 0 && log.find("Address already in use") != std::string::npos) continue;
-      ADD_FAILURE() << "nginx did not proxy the health check: " << h.status().ToString() << "\n" << log;
+      ADD_FAILURE() << "nginx did not proxy the health check: " << h.status().ToString() << "\n"
+                    << log;
       return false;
     }
     ADD_FAILURE() << "nginx could not bind a free port in 3 tries";
@@ -178,9 +187,9 @@ class LoadBalancerTest : public ::testing::Test {
     const std::string json = dir_ + "/loadtest_" + std::to_string(sessions) + ".json";
     std::string out;
     const int rc = RunCommand(bin_ + "/nerfvins-client",
-                              {"loadtest", "--server", lb_address_, "--dataset", dataset, "--sessions",
-                               std::to_string(sessions), "--duration", "2", "--drain-timeout", "20", "--json",
-                               json, "--quiet"},
+                              {"loadtest", "--server", lb_address_, "--dataset", dataset,
+                               "--sessions", std::to_string(sessions), "--duration", "2",
+                               "--drain-timeout", "20", "--json", json, "--quiet"},
                               &out, 180s);
     EXPECT_EQ(rc, 0) << out;
     if (rc != 0 || !fs::exists(json)) return nullptr;
@@ -289,10 +298,12 @@ TEST(DockerConfigTest, ContainerServerConfigPassesCheckConfig) {
   const std::string dir = testkit::MakeTempDir("docker_config");
   fs::create_directories(dir + "/maps");
   std::string yaml = ReadFileText(src + "/docker/config/server.yaml");
-  ASSERT_NE(yaml.find("listen: \"0.0.0.0:50051\""), std::string::npos) << "the container must listen on 0.0.0.0";
+  ASSERT_NE(yaml.find("listen: \"0.0.0.0:50051\""), std::string::npos)
+      << "the container must listen on 0.0.0.0";
   // The image's paths -> this tree.
   const std::vector<std::pair<std::string, std::string>> paths = {
-      {"/opt/nerfvins/share/nerfvins/config/estimator", src + "/config/estimator"}, {"/data/maps", dir + "/maps"}};
+      {"/opt/nerfvins/share/nerfvins/config/estimator", src + "/config/estimator"},
+      {"/data/maps", dir + "/maps"}};
   for (const auto& [from, to] : paths) {
     ASSERT_NE(yaml.find(from), std::string::npos) << from;
     for (size_t at = yaml.find(from); at != std::string::npos; at = yaml.find(from, at + to.size()))
@@ -300,8 +311,8 @@ TEST(DockerConfigTest, ContainerServerConfigPassesCheckConfig) {
   }
   std::ofstream(dir + "/server.yaml") << yaml;
   std::string out;
-  const int rc = RunCommand(testkit::BinDir() + "/nerfvins-server", {"--config", dir + "/server.yaml", "--check-config"},
-                            &out);
+  const int rc = RunCommand(testkit::BinDir() + "/nerfvins-server",
+                            {"--config", dir + "/server.yaml", "--check-config"}, &out);
   EXPECT_EQ(rc, 0) << out;
   EXPECT_NE(out.find("is valid"), std::string::npos) << out;
 }

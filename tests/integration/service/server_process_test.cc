@@ -107,9 +107,10 @@ TEST(ServerProcess, RepositoryConfigsAreValid) {
   if (std::filesystem::exists(d455)) {
     files.push_back("server_d455.yaml");
   } else {
-    std::printf("note: server_d455.yaml not checked: it names %s, which does not exist "
-                "(the shared data is not next to this checkout)\n",
-                d455.c_str());
+    std::printf(
+        "note: server_d455.yaml not checked: it names %s, which does not exist "
+        "(the shared data is not next to this checkout)\n",
+        d455.c_str());
   }
   for (const std::string& f : files) {
     std::string out;

@@ -67,19 +67,16 @@ typedef enum nv_status {
   NV_ERR_DATA_LOSS = 15
 } nv_status;
 
-typedef enum nv_plugin_kind {
-  NV_KIND_RENDERER = 1,
-  NV_KIND_DESCRIPTOR = 2
-} nv_plugin_kind;
+typedef enum nv_plugin_kind { NV_KIND_RENDERER = 1, NV_KIND_DESCRIPTOR = 2 } nv_plugin_kind;
 
 /* ------------------------------------------------------------------------ */
 /* Shared value types                                                        */
 /* ------------------------------------------------------------------------ */
 
 typedef enum nv_distortion_model {
-  NV_DISTORTION_NONE = 0,        /* ideal pinhole                           */
-  NV_DISTORTION_RADTAN = 1,      /* k1 k2 p1 p2 (OpenCV / Kalibr radtan)     */
-  NV_DISTORTION_EQUIDISTANT = 2  /* k1 k2 k3 k4 (Kalibr equi, OpenCV fisheye)*/
+  NV_DISTORTION_NONE = 0,       /* ideal pinhole                           */
+  NV_DISTORTION_RADTAN = 1,     /* k1 k2 p1 p2 (OpenCV / Kalibr radtan)     */
+  NV_DISTORTION_EQUIDISTANT = 2 /* k1 k2 k3 k4 (Kalibr equi, OpenCV fisheye)*/
 } nv_distortion_model;
 
 /* A camera: pinhole intrinsics in pixels + distortion, and the image size.
@@ -124,9 +121,9 @@ typedef int (*nv_progress_fn)(void* user, double fraction, const char* message);
 typedef struct nv_render_result {
   int32_t width;
   int32_t height;
-  const uint8_t* rgb;   /* width*height*3 bytes, RGB, row-major, tightly packed */
-  const float* depth;   /* width*height z-depth along the camera axis in map
-                           metres; 0 or NaN where unknown; NULL if no depth.   */
+  const uint8_t* rgb;     /* width*height*3 bytes, RGB, row-major, tightly packed */
+  const float* depth;     /* width*height z-depth along the camera axis in map
+                             metres; 0 or NaN where unknown; NULL if no depth.   */
   nv_pose T_map_rendered; /* the pose actually rendered (the keyframe baseline
                              returns its keyframe's pose, not the asked one) */
   nv_camera camera;       /* the intrinsics the image was rendered with       */
@@ -136,10 +133,10 @@ typedef struct nv_render_result {
  * transforms.json + keyframe images (+ whatever the dataset brings, e.g. a
  * mesh scene folder for renderer_mesh). */
 typedef struct nv_build_request {
-  const char* map_dir;        /* in/out: the plugin writes its model file here */
-  const char* dataset_dir;    /* the mapping dataset (may be NULL)             */
-  const char* config_yaml;    /* plugin-specific options (may be empty)        */
-  nv_progress_fn progress;    /* may be NULL                                   */
+  const char* map_dir;     /* in/out: the plugin writes its model file here */
+  const char* dataset_dir; /* the mapping dataset (may be NULL)             */
+  const char* config_yaml; /* plugin-specific options (may be empty)        */
+  nv_progress_fn progress; /* may be NULL                                   */
   void* progress_user;
 } nv_build_request;
 
@@ -172,17 +169,14 @@ typedef enum nv_norm_type {
   NV_NORM_L2 = 2       /* float descriptors, float32 rows             */
 } nv_norm_type;
 
-typedef enum nv_descriptor_type {
-  NV_DESC_U8 = 1,
-  NV_DESC_F32 = 2
-} nv_descriptor_type;
+typedef enum nv_descriptor_type { NV_DESC_U8 = 1, NV_DESC_F32 = 2 } nv_descriptor_type;
 
 typedef struct nv_keypoint {
-  float x, y;       /* pixel coordinates in the input image           */
-  float size;       /* diameter of the meaningful neighbourhood, px    */
-  float angle;      /* degrees in [0,360), or -1 if not applicable     */
-  float response;   /* detector strength, larger is stronger           */
-  int32_t octave;   /* pyramid octave                                   */
+  float x, y;     /* pixel coordinates in the input image           */
+  float size;     /* diameter of the meaningful neighbourhood, px    */
+  float angle;    /* degrees in [0,360), or -1 if not applicable     */
+  float response; /* detector strength, larger is stronger           */
+  int32_t octave; /* pyramid octave                                   */
 } nv_keypoint;
 
 typedef struct nv_features {

@@ -55,26 +55,40 @@ namespace sdk {
 /// The gRPC spelling of a status code ("INVALID_ARGUMENT"), "UNKNOWN" otherwise.
 inline const char* StatusName(int code) noexcept {
   switch (code) {
-    case NV_OK: return "OK";
-    case NV_ERR_CANCELLED: return "CANCELLED";
-    case NV_ERR_INVALID_ARGUMENT: return "INVALID_ARGUMENT";
-    case NV_ERR_NOT_FOUND: return "NOT_FOUND";
-    case NV_ERR_RESOURCE_EXHAUSTED: return "RESOURCE_EXHAUSTED";
-    case NV_ERR_FAILED_PRECONDITION: return "FAILED_PRECONDITION";
-    case NV_ERR_OUT_OF_RANGE: return "OUT_OF_RANGE";
-    case NV_ERR_UNIMPLEMENTED: return "UNIMPLEMENTED";
-    case NV_ERR_INTERNAL: return "INTERNAL";
-    case NV_ERR_DATA_LOSS: return "DATA_LOSS";
-    default: return "UNKNOWN";
+    case NV_OK:
+      return "OK";
+    case NV_ERR_CANCELLED:
+      return "CANCELLED";
+    case NV_ERR_INVALID_ARGUMENT:
+      return "INVALID_ARGUMENT";
+    case NV_ERR_NOT_FOUND:
+      return "NOT_FOUND";
+    case NV_ERR_RESOURCE_EXHAUSTED:
+      return "RESOURCE_EXHAUSTED";
+    case NV_ERR_FAILED_PRECONDITION:
+      return "FAILED_PRECONDITION";
+    case NV_ERR_OUT_OF_RANGE:
+      return "OUT_OF_RANGE";
+    case NV_ERR_UNIMPLEMENTED:
+      return "UNIMPLEMENTED";
+    case NV_ERR_INTERNAL:
+      return "INTERNAL";
+    case NV_ERR_DATA_LOSS:
+      return "DATA_LOSS";
+    default:
+      return "UNKNOWN";
   }
 }
 
 /// "renderer" | "descriptor" | "unknown".
 inline const char* KindName(int32_t kind) noexcept {
   switch (kind) {
-    case NV_KIND_RENDERER: return "renderer";
-    case NV_KIND_DESCRIPTOR: return "descriptor";
-    default: return "unknown";
+    case NV_KIND_RENDERER:
+      return "renderer";
+    case NV_KIND_DESCRIPTOR:
+      return "descriptor";
+    default:
+      return "unknown";
   }
 }
 
@@ -296,10 +310,14 @@ inline int BytesPerPixel(int32_t format) noexcept {
 /// "none" | "radtan" | "equidistant" | "unknown".
 inline const char* DistortionName(int32_t model) noexcept {
   switch (model) {
-    case NV_DISTORTION_NONE: return "none";
-    case NV_DISTORTION_RADTAN: return "radtan";
-    case NV_DISTORTION_EQUIDISTANT: return "equidistant";
-    default: return "unknown";
+    case NV_DISTORTION_NONE:
+      return "none";
+    case NV_DISTORTION_RADTAN:
+      return "radtan";
+    case NV_DISTORTION_EQUIDISTANT:
+      return "equidistant";
+    default:
+      return "unknown";
   }
 }
 
@@ -344,7 +362,8 @@ inline nv_pose CheckPose(const nv_pose* pose, const char* what = "pose") {
   CheckNotNull(pose, what);
   const double v[7] = {pose->qx, pose->qy, pose->qz, pose->qw, pose->tx, pose->ty, pose->tz};
   for (double x : v)
-    if (!std::isfinite(x)) Fail(NV_ERR_INVALID_ARGUMENT, std::string(what) + " has a non-finite value");
+    if (!std::isfinite(x))
+      Fail(NV_ERR_INVALID_ARGUMENT, std::string(what) + " has a non-finite value");
   const double n = std::sqrt(pose->qx * pose->qx + pose->qy * pose->qy + pose->qz * pose->qz +
                              pose->qw * pose->qw);
   if (std::abs(n - 1.0) > 1e-3)
