@@ -12,6 +12,11 @@
 namespace nerfvins {
 namespace {
 
+/// Bounds of the client-settable options (see KltTrackerOptions).
+constexpr int kMaxFeatures = 10000;
+constexpr int kMaxGridCells = 256;
+constexpr int kMinCellPx = 8;
+
 template <typename T>
 std::string Str(const T& v) {
   std::ostringstream os;
@@ -85,14 +90,22 @@ void Compact(std::vector<T>* v, const std::vector<unsigned char>& keep) {
 }  // namespace
 
 Status KltTrackerOptions::Validate() const {
-  if (num_features <= 0) return FieldError("num_features", "> 0", Str(num_features));
+  // Upper bounds keep client-settable values (session overrides) from
+  // overflowing the grid arithmetic or asking for unbounded work.
+  if (num_features <= 0 || num_features > kMaxFeatures) {
+    return FieldError("num_features", "in [1, " + Str(kMaxFeatures) + "]", Str(num_features));
+  }
   if (fast_threshold < 1 || fast_threshold > 255) {
     return FieldError("fast_threshold", "in [1, 255]", Str(fast_threshold));
   }
-  if (grid_cols < 1) return FieldError("grid_cols", ">= 1", Str(grid_cols));
-  if (grid_rows < 1) return FieldError("grid_rows", ">= 1", Str(grid_rows));
-  if (!(min_pixel_distance >= 0.0) || !std::isfinite(min_pixel_distance)) {
-    return FieldError("min_pixel_distance", "finite and >= 0", Str(min_pixel_distance));
+  if (grid_cols < 1 || grid_cols > kMaxGridCells) {
+    return FieldError("grid_cols", "in [1, " + Str(kMaxGridCells) + "]", Str(grid_cols));
+  }
+  if (grid_rows < 1 || grid_rows > kMaxGridCells) {
+    return FieldError("grid_rows", "in [1, " + Str(kMaxGridCells) + "]", Str(grid_rows));
+  }
+  if (!(min_pixel_distance >= 0.0 && min_pixel_distance <= 1000.0)) {
+    return FieldError("min_pixel_distance", "in [0, 1000]", Str(min_pixel_distance));
   }
   if (pyramid_levels < 0 || pyramid_levels > 8) {
     return FieldError("pyramid_levels", "in [0, 8]", Str(pyramid_levels));
@@ -100,8 +113,8 @@ Status KltTrackerOptions::Validate() const {
   if (window_size < 5 || window_size > 63) {
     return FieldError("window_size", "in [5, 63]", Str(window_size));
   }
-  if (klt_max_iterations < 1) {
-    return FieldError("klt_max_iterations", ">= 1", Str(klt_max_iterations));
+  if (klt_max_iterations < 1 || klt_max_iterations > 1000) {
+    return FieldError("klt_max_iterations", "in [1, 1000]", Str(klt_max_iterations));
   }
   if (!(klt_epsilon_px > 0.0) || !std::isfinite(klt_epsilon_px)) {
     return FieldError("klt_epsilon_px", "finite and > 0", Str(klt_epsilon_px));
@@ -115,20 +128,25 @@ Status KltTrackerOptions::Validate() const {
   if (!(clahe_clip_limit > 0.0) || !std::isfinite(clahe_clip_limit)) {
     return FieldError("clahe_clip_limit", "finite and > 0", Str(clahe_clip_limit));
   }
-  if (clahe_tiles < 1) return FieldError("clahe_tiles", ">= 1", Str(clahe_tiles));
+  if (clahe_tiles < 1 || clahe_tiles > 64) {
+    return FieldError("clahe_tiles", "in [1, 64]", Str(clahe_tiles));
+  }
   if (std::isnan(fb_threshold_px)) return FieldError("fb_threshold_px", "a number", "NaN");
-  if (border_px < 0) return FieldError("border_px", ">= 0", Str(border_px));
+  if (border_px < 0 || border_px > 10000) {
+    return FieldError("border_px", "in [0, 10000]", Str(border_px));
+  }
   if (!(ransac_threshold_px > 0.0) || !std::isfinite(ransac_threshold_px)) {
     return FieldError("ransac_threshold_px", "finite and > 0", Str(ransac_threshold_px));
   }
   if (!(ransac_confidence > 0.0 && ransac_confidence < 1.0)) {
     return FieldError("ransac_confidence", "in (0, 1)", Str(ransac_confidence));
   }
-  if (ransac_max_iterations < 1) {
-    return FieldError("ransac_max_iterations", ">= 1", Str(ransac_max_iterations));
+  if (ransac_max_iterations < 1 || ransac_max_iterations > 100000) {
+    return FieldError("ransac_max_iterations", "in [1, 100000]", Str(ransac_max_iterations));
   }
-  if (ransac_min_features < 8) {
-    return FieldError("ransac_min_features", ">= 8", Str(ransac_min_features));
+  if (ransac_min_features < 8 || ransac_min_features > kMaxFeatures) {
+    return FieldError("ransac_min_features", "in [8, " + Str(kMaxFeatures) + "]",
+                      Str(ransac_min_features));
   }
   return Status::Ok();
 }
@@ -147,6 +165,19 @@ Result<std::unique_ptr<KltTracker>> KltTracker::Create(const Camera& camera,
         "< min(width, height) / 4 = " + Str(std::min(camera.width(), camera.height()) / 4.0) +
             " for a " + Str(camera.width()) + "x" + Str(camera.height()) + " camera",
         Str(options.border_px));
+  }
+  // A detection cell must hold a FAST corner with its suppression window.
+  if (options.grid_cols > camera.width() / kMinCellPx) {
+    return FieldError("grid_cols",
+                      "<= width / " + Str(kMinCellPx) + " = " + Str(camera.width() / kMinCellPx) +
+                          " for a " + Str(camera.width()) + " px wide camera",
+                      Str(options.grid_cols));
+  }
+  if (options.grid_rows > camera.height() / kMinCellPx) {
+    return FieldError("grid_rows",
+                      "<= height / " + Str(kMinCellPx) + " = " + Str(camera.height() / kMinCellPx) +
+                          " for a " + Str(camera.height()) + " px high camera",
+                      Str(options.grid_rows));
   }
   Histogram histogram = Histogram::kNone;
   if (options.histogram == "equalize") histogram = Histogram::kEqualize;

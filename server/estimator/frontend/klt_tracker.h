@@ -78,18 +78,19 @@ namespace nerfvins {
 /// image; the defaults are tuned for 424x240 (scale the distances with the
 /// image width for other resolutions). Key paths in errors: "tracker.<field>".
 struct KltTrackerOptions {
-  /// Target number of active features per image. > 0.
+  /// Target number of active features per image. [1, 10000].
   int num_features = 200;
   /// FAST-9 intensity threshold (grey levels, after `histogram`). [1, 255].
   int fast_threshold = 20;
   /// Detection grid: the image is split into grid_cols x grid_rows cells;
   /// new features go only to cells holding fewer than ceil(num_features /
   /// cells) (tracked ones count), unless that leaves the target unmet.
-  /// >= 1 each. 8 x 5 gives 53 x 48 px cells at 424x240.
+  /// [1, 256] each, and cells of at least 8 x 8 px (Create checks it against
+  /// the camera). 8 x 5 gives 53 x 48 px cells at 424x240.
   int grid_cols = 8;
   int grid_rows = 5;
   /// A new feature is at least this far (px) from every other feature
-  /// (tracked or new) when detected. >= 0 (0 disables the check).
+  /// (tracked or new) when detected. [0, 1000] (0 disables the check).
   double min_pixel_distance = 10.0;
   /// Coarser pyramid levels above the full-resolution image (OpenCV maxLevel):
   /// 3 means 4 images, 424x240 down to 53x30. [0, 8]. Each level doubles the
@@ -99,7 +100,7 @@ struct KltTrackerOptions {
   /// 15 is at least as accurate as 21 (median error 0.071 vs 0.080 px on the
   /// synthetic homography test) and ~20-30% cheaper (bench_tracker.cc).
   int window_size = 15;
-  /// LK iterations per pyramid level (>= 1) and the update size (px, > 0)
+  /// LK iterations per pyramid level ([1, 1000]) and the update size (px, > 0)
   /// below which a level has converged.
   int klt_max_iterations = 30;
   double klt_epsilon_px = 0.01;
@@ -111,7 +112,7 @@ struct KltTrackerOptions {
   /// tracking and detection.
   std::string histogram = "equalize";
   /// CLAHE contrast limit (> 0) and tile grid (tiles per side, >= 1); only
-  /// used with histogram = "clahe".
+  /// used with histogram = "clahe". Tiles in [1, 64].
   double clahe_clip_limit = 2.0;
   int clahe_tiles = 8;
   /// Forward-backward check: a track is dropped when tracking it back lands
@@ -119,7 +120,7 @@ struct KltTrackerOptions {
   /// (and saves the backward LK pass).
   double fb_threshold_px = 0.5;
   /// Features within this many pixels of the image edge are dropped / not
-  /// detected. [0, min(width, height) / 4).
+  /// detected. [0, 10000] and < min(width, height) / 4.
   int border_px = 5;
   /// Fundamental-matrix RANSAC: inlier threshold on the distance to the
   /// epipolar line in ideal (undistorted) pixels of this camera, i.e.
@@ -127,10 +128,10 @@ struct KltTrackerOptions {
   double ransac_threshold_px = 1.0;
   /// RANSAC confidence, in (0, 1).
   double ransac_confidence = 0.99;
-  /// RANSAC iteration cap. >= 1.
+  /// RANSAC iteration cap. [1, 100000].
   int ransac_max_iterations = 1000;
   /// RANSAC runs only with at least this many tracks (OpenCV falls back to
-  /// LMedS below 15). >= 8.
+  /// LMedS below 15). [8, 10000].
   int ransac_min_features = 15;
 
   /// Checks every field; the message names "tracker.<field>", the rule and

@@ -91,11 +91,19 @@ TEST(KltTrackerOptions, ValidateNamesTheKeyAndValue) {
     std::string expected;
   };
   const std::vector<Case> cases = {
-      {[](auto* o) { o->num_features = 0; }, "tracker.num_features must be > 0, got 0"},
-      {[](auto* o) { o->num_features = -3; }, "tracker.num_features must be > 0, got -3"},
+      {[](auto* o) { o->num_features = 0; }, "tracker.num_features must be in [1, 10000], got 0"},
+      {[](auto* o) { o->num_features = -3; }, "tracker.num_features must be in [1, 10000], got -3"},
+      {[](auto* o) { o->num_features = 1 << 30; }, "tracker.num_features must be in [1, 10000]"},
       {[](auto* o) { o->fast_threshold = 0; }, "tracker.fast_threshold must be in [1, 255], got 0"},
-      {[](auto* o) { o->grid_cols = 0; }, "tracker.grid_cols must be >= 1, got 0"},
-      {[](auto* o) { o->grid_rows = -1; }, "tracker.grid_rows must be >= 1, got -1"},
+      {[](auto* o) { o->grid_cols = 0; }, "tracker.grid_cols must be in [1, 256], got 0"},
+      {[](auto* o) { o->grid_rows = -1; }, "tracker.grid_rows must be in [1, 256], got -1"},
+      // 65536 x 65536 cells overflowed the cell count to 0 and divided by it.
+      {[](auto* o) { o->grid_cols = 65536; }, "tracker.grid_cols must be in [1, 256], got 65536"},
+      {[](auto* o) { o->grid_rows = 65536; }, "tracker.grid_rows must be in [1, 256], got 65536"},
+      {[](auto* o) { o->border_px = 1 << 30; }, "tracker.border_px must be in [0, 10000]"},
+      {[](auto* o) { o->klt_max_iterations = 1 << 30; }, "tracker.klt_max_iterations"},
+      {[](auto* o) { o->clahe_tiles = 1 << 20; }, "tracker.clahe_tiles"},
+      {[](auto* o) { o->min_pixel_distance = 1e300; }, "tracker.min_pixel_distance"},
       {[](auto* o) { o->min_pixel_distance = -1; }, "tracker.min_pixel_distance"},
       {[](auto* o) { o->min_pixel_distance = NAN; }, "tracker.min_pixel_distance"},
       {[](auto* o) { o->pyramid_levels = 9; }, "tracker.pyramid_levels must be in [0, 8], got 9"},
@@ -108,13 +116,13 @@ TEST(KltTrackerOptions, ValidateNamesTheKeyAndValue) {
       {[](auto* o) { o->clahe_clip_limit = 0; }, "tracker.clahe_clip_limit"},
       {[](auto* o) { o->clahe_tiles = 0; }, "tracker.clahe_tiles"},
       {[](auto* o) { o->fb_threshold_px = NAN; }, "tracker.fb_threshold_px"},
-      {[](auto* o) { o->border_px = -2; }, "tracker.border_px must be >= 0, got -2"},
+      {[](auto* o) { o->border_px = -2; }, "tracker.border_px must be in [0, 10000], got -2"},
       {[](auto* o) { o->ransac_threshold_px = 0; }, "tracker.ransac_threshold_px"},
       {[](auto* o) { o->ransac_confidence = 1.0; },
        "tracker.ransac_confidence must be in (0, 1), got 1"},
       {[](auto* o) { o->ransac_max_iterations = 0; }, "tracker.ransac_max_iterations"},
       {[](auto* o) { o->ransac_min_features = 7; },
-       "tracker.ransac_min_features must be >= 8, got 7"},
+       "tracker.ransac_min_features must be in [8, 10000], got 7"},
   };
   for (const Case& c : cases) {
     KltTrackerOptions options;
@@ -139,6 +147,32 @@ TEST(KltTracker, CreateRejectsBadCameraAndBorder) {
   ASSERT_FALSE(wide_border.ok());
   EXPECT_NE(wide_border.status().message().find("tracker.border_px"), std::string::npos)
       << wide_border.status().message();
+}
+
+TEST(KltTracker, CreateRejectsGridCellsSmallerThanEightPixels) {
+  KltTrackerOptions options;
+  options.grid_cols = kW / 8 + 1;
+  const auto too_many_cols = KltTracker::Create(SynthCamera(), options);
+  ASSERT_FALSE(too_many_cols.ok());
+  EXPECT_NE(too_many_cols.status().message().find("tracker.grid_cols must be <= width / 8"),
+            std::string::npos)
+      << too_many_cols.status().message();
+  options = KltTrackerOptions();
+  options.grid_rows = kH / 8 + 1;
+  const auto too_many_rows = KltTracker::Create(SynthCamera(), options);
+  ASSERT_FALSE(too_many_rows.ok());
+  EXPECT_NE(too_many_rows.status().message().find("tracker.grid_rows must be <= height / 8"),
+            std::string::npos)
+      << too_many_rows.status().message();
+  // The largest allowed grid tracks.
+  options = KltTrackerOptions();
+  options.grid_cols = kW / 8;
+  options.grid_rows = kH / 8;
+  auto tracker = KltTracker::Create(SynthCamera(), options);
+  ASSERT_TRUE(tracker.ok()) << tracker.status().ToString();
+  const cv::Mat texture = MakeTexture(kW, kH, 5);
+  ASSERT_TRUE((*tracker)->Track(100, texture).ok());
+  EXPECT_GT((*tracker)->ActiveFeatures().size(), 0u);
 }
 
 // -------------------------------------------------------------- bad input --

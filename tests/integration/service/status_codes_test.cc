@@ -162,6 +162,23 @@ TEST(StatusCodes, InvalidArgumentBadCalibration) {
                    {grpc::StatusCode::INVALID_ARGUMENT, {"open.calibration.camera", "fx"}});
 }
 
+// Issue 17, finding 1: these overrides overflowed the tracker's cell count to 0
+// and the first frame killed the whole server with SIGFPE.
+TEST(StatusCodes, InvalidArgumentHostileTrackerGridOverrides) {
+  RunWithBystander(
+      TestServerOptions(),
+      [](RawStream& b, const SyntheticStream& data) {
+        pb::SessionOpen open = MakeOpen(data);
+        open.set_estimator_overrides_yaml("tracker: {grid_cols: 65536, grid_rows: 65536}");
+        if (!b.WriteOpen(open)) return;
+        // Should the open pass, its frames would reach the tracker.
+        for (const pb::ClientMessage& m : MakeDataMessages(data)) {
+          if (!b.Write(m)) break;
+        }
+      },
+      {grpc::StatusCode::INVALID_ARGUMENT, {"tracker.grid_cols", "65536"}});
+}
+
 // ---- FAILED_PRECONDITION --------------------------------------------------------
 
 TEST(StatusCodes, FailedPreconditionFrameBeforeReady) {
