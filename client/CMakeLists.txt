@@ -3,7 +3,7 @@
 nerfvins_add_library(client
   SOURCES client.cc
   # NerfVins::proto is public for client_proto.h (client.h itself has no proto types).
-  PUBLIC_DEPS NerfVins::sensor NerfVins::geometry NerfVins::util NerfVins::proto
+  PUBLIC_DEPS NerfVins::sensor NerfVins::sdk NerfVins::proto
   PRIVATE_DEPS NerfVins::service_convert gRPC::grpc++ opencv_core opencv_imgproc opencv_imgcodecs)
 target_include_directories(nerfvins_client PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>)
 
@@ -17,4 +17,4 @@ nerfvins_add_executable(nerfvins-client SOURCES cli/main.cc DEPS NerfVins::clien
 
 nerfvins_add_test(client_session_open_test SOURCES client_test.cc
   DEPS NerfVins::client NerfVins::service NerfVins::service_testing LABELS integration TIMEOUT 120)
-include(${CMAKE_CURRENT_SOURCE_DIR}/loadtest.cmake)  # the loadtest subcommand (h10)
+add_subdirectory(loadtest)  # the loadtest subcommand

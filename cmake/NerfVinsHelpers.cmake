@@ -3,7 +3,7 @@
 # nerfvins_add_library(<name> SOURCES ... [PUBLIC_DEPS ...] [PRIVATE_DEPS ...])
 # Creates a static (PIC) library nerfvins_<name> with alias NerfVins::<name>.
 # Include paths are rooted at the repository so includes read
-# "server/geometry/lie.h".
+# "nerfvins/sdk/lie.h".
 function(nerfvins_add_library name)
   cmake_parse_arguments(ARG "" "" "SOURCES;PUBLIC_DEPS;PRIVATE_DEPS" ${ARGN})
   add_library(nerfvins_${name} STATIC ${ARG_SOURCES})

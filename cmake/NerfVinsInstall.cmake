@@ -5,7 +5,7 @@
 # declares:
 #   nerfvins_add_executable  -> <p>/bin/<tool>
 #   nerfvins_add_plugin      -> <p>/lib/nerfvins/plugins/libnerfvins_<kind>_<name>.so
-#   plugins/sdk              -> <p>/include/nerfvins/{plugin_abi.h,plugin_helpers.hpp}
+#   plugins/sdk              -> <p>/include/nerfvins/{plugin_abi.h,plugin_helpers.hpp,sdk/*.h}
 #   proto/                   -> <p>/share/nerfvins/proto/nerfvins/v1/*.proto
 # This file adds, at the end of the top-level directory (the targets exist then):
 #   config/                  -> <p>/share/nerfvins/config (server and estimator presets)
@@ -38,7 +38,7 @@ set(NERFVINS_CONFIG_INSTALL_DIR ${CMAKE_INSTALL_DATADIR}/nerfvins/config)
 set(NERFVINS_PROTO_INSTALL_DIR ${CMAKE_INSTALL_DATADIR}/nerfvins/proto)
 
 function(_nerfvins_install_package)
-  # --- Plugin SDK: an INTERFACE target with the two SDK headers --------------------------
+  # --- Plugin SDK: the ABI headers and the static SDK core library ------------------------
   if(NOT TARGET nerfvins_sdk)
     message(FATAL_ERROR "NerfVinsInstall.cmake: target nerfvins_sdk (plugins/sdk) is missing")
   endif()
@@ -46,7 +46,7 @@ function(_nerfvins_install_package)
   # both link NerfVins::plugin_sdk (NerfVins::sdk stays the in-tree name).
   add_library(NerfVins::plugin_sdk ALIAS nerfvins_sdk)
   set_target_properties(nerfvins_sdk PROPERTIES EXPORT_NAME plugin_sdk)
-  install(TARGETS nerfvins_sdk EXPORT NerfVinsTargets)
+  install(TARGETS nerfvins_sdk EXPORT NerfVinsTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
   install(EXPORT NerfVinsTargets
     NAMESPACE NerfVins::
     FILE NerfVinsTargets.cmake

@@ -7,7 +7,7 @@
 #include <CLI/CLI.hpp>
 
 #include "client/cli/stream_command.h"
-#include "client/loadtest_command.h"
+#include "client/loadtest/command.h"
 
 int main(int argc, char** argv) {
   CLI::App app{"nerfvins-client: stream sensor data to a nerfvins-server"};

@@ -32,8 +32,8 @@
 #include <vector>
 
 #include "nerfvins/client.h"
+#include "nerfvins/sdk/status.h"
 #include "server/sensor/io.h"
-#include "server/util/status.h"
 
 namespace nerfvins::client {
 

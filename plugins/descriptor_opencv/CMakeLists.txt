@@ -12,7 +12,7 @@ set_target_properties(nerfvins_descriptor_opencv_core PROPERTIES
   CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
 target_include_directories(nerfvins_descriptor_opencv_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(nerfvins_descriptor_opencv_core
-  PUBLIC NerfVins::util opencv_core opencv_features2d
+  PUBLIC NerfVins::sdk opencv_core opencv_features2d
   PRIVATE yaml-cpp)
 
 set(NERFVINS_OPENCV_DESCRIPTORS orb akaze brisk kaze sift)

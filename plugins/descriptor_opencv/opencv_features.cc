@@ -5,7 +5,7 @@
 #include <numeric>
 #include <sstream>
 
-#include "server/util/yaml_reader.h"
+#include "nerfvins/sdk/yaml_reader.h"
 
 namespace nerfvins::cvfeatures {
 

@@ -6,7 +6,7 @@ set_target_properties(nerfvins_descriptor_xfeat_core PROPERTIES
   CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
 target_include_directories(nerfvins_descriptor_xfeat_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(nerfvins_descriptor_xfeat_core
-  PUBLIC NerfVins::util opencv_core opencv_dnn
+  PUBLIC NerfVins::sdk opencv_core opencv_dnn
   PRIVATE opencv_imgproc yaml-cpp)
 
 nerfvins_add_plugin(descriptor_xfeat SOURCES plugin.cc DEPS nerfvins_descriptor_xfeat_core)

@@ -41,8 +41,8 @@
 #include <string>
 #include <vector>
 
+#include "nerfvins/sdk/status.h"
 #include "plugins/descriptor_xfeat/xfeat_decode.h"
-#include "server/util/status.h"
 
 namespace nerfvins::xfeat {
 

@@ -6,7 +6,7 @@ set_target_properties(nerfvins_renderer_keyframe_core PROPERTIES
   CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
 target_include_directories(nerfvins_renderer_keyframe_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(nerfvins_renderer_keyframe_core
-  PUBLIC NerfVins::geometry NerfVins::util opencv_core
+  PUBLIC NerfVins::sdk opencv_core
   PRIVATE nlohmann_json::nlohmann_json yaml-cpp opencv_imgcodecs opencv_imgproc)
 
 nerfvins_add_plugin(renderer_keyframe SOURCES plugin.cc

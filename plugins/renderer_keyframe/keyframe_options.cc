@@ -3,7 +3,7 @@
 #include <cmath>
 #include <sstream>
 
-#include "server/util/yaml_reader.h"
+#include "nerfvins/sdk/yaml_reader.h"
 
 namespace nerfvins::keyframe {
 

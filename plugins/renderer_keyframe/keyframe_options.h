@@ -5,8 +5,8 @@
 
 #include <string>
 
+#include "nerfvins/sdk/status.h"
 #include "plugins/renderer_keyframe/keyframe_map.h"
-#include "server/util/status.h"
 
 namespace nerfvins::keyframe {
 

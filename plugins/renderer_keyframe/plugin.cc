@@ -15,9 +15,9 @@
 
 #include "nerfvins/plugin_abi.h"
 #include "nerfvins/plugin_helpers.hpp"
+#include "nerfvins/sdk/camera.h"
 #include "plugins/renderer_keyframe/keyframe_map.h"
 #include "plugins/renderer_keyframe/keyframe_options.h"
-#include "server/geometry/camera.h"
 
 namespace nerfvins::keyframe {
 namespace {

@@ -9,7 +9,7 @@ set_target_properties(nerfvins_renderer_mesh_core PROPERTIES
   CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
 target_include_directories(nerfvins_renderer_mesh_core PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(nerfvins_renderer_mesh_core
-  PUBLIC NerfVins::geometry NerfVins::util opencv_core Threads::Threads
+  PUBLIC NerfVins::sdk opencv_core Threads::Threads
   PRIVATE yaml-cpp opencv_imgcodecs opencv_imgproc)
 
 nerfvins_add_plugin(renderer_mesh SOURCES plugin.cc DEPS nerfvins_renderer_mesh_core yaml-cpp)
@@ -20,7 +20,7 @@ target_link_options(nerfvins_renderer_mesh PRIVATE -Wl,--exclude-libs,ALL)
 add_library(nerfvins_renderer_mesh_testscene STATIC test_scene.cc)
 target_include_directories(nerfvins_renderer_mesh_testscene PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(nerfvins_renderer_mesh_testscene
-  PUBLIC NerfVins::geometry NerfVins::util opencv_core PRIVATE opencv_imgcodecs)
+  PUBLIC NerfVins::sdk opencv_core PRIVATE opencv_imgcodecs)
 
 nerfvins_add_test(renderer_mesh_unit_test
   SOURCES obj_loader_test.cc scene_test.cc rasterizer_test.cc

@@ -4,8 +4,8 @@
 
 #include <string>
 
+#include "nerfvins/sdk/status.h"
 #include "plugins/renderer_mesh/texture.h"
-#include "server/util/status.h"
 
 namespace nerfvins::mesh {
 

@@ -13,8 +13,8 @@
 #include <string_view>
 #include <vector>
 
-#include "server/geometry/lie.h"
-#include "server/util/status.h"
+#include "nerfvins/sdk/lie.h"
+#include "nerfvins/sdk/status.h"
 
 namespace nerfvins::mesh {
 

@@ -10,11 +10,11 @@
 
 #include "nerfvins/plugin_abi.h"
 #include "nerfvins/plugin_helpers.hpp"
+#include "nerfvins/sdk/camera.h"
 #include "plugins/renderer_mesh/mesh_options.h"
 #include "plugins/renderer_mesh/rasterizer.h"
 #include "plugins/renderer_mesh/scene.h"
 #include "plugins/renderer_mesh/thread_pool.h"
-#include "server/geometry/camera.h"
 
 namespace fs = std::filesystem;
 

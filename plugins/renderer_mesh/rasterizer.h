@@ -2,7 +2,7 @@
 //
 // Exact distortion. Every output pixel (u, v) is rendered along its own ray
 // d = (x, y, 1) in the camera frame, where (x, y) = UndistortToNormalized(u, v)
-// (server/geometry/camera.h), computed once per camera and cached. Triangles
+// (nerfvins/sdk/camera.h), computed once per camera and cached. Triangles
 // are rasterized in the normalized image plane, where straight 3-D edges stay
 // straight, by testing each pixel's (x, y) against the triangle's edges; so a
 // world point p appears exactly where Camera::Project(p) puts it.
@@ -35,12 +35,12 @@
 #include <memory>
 #include <vector>
 
+#include "nerfvins/sdk/camera.h"
+#include "nerfvins/sdk/lie.h"
+#include "nerfvins/sdk/status.h"
 #include "plugins/renderer_mesh/scene.h"
 #include "plugins/renderer_mesh/texture.h"
 #include "plugins/renderer_mesh/thread_pool.h"
-#include "server/geometry/camera.h"
-#include "server/geometry/lie.h"
-#include "server/util/status.h"
 
 namespace nerfvins::mesh {
 

@@ -6,9 +6,9 @@
 #include <string>
 #include <vector>
 
+#include "nerfvins/sdk/lie.h"
+#include "nerfvins/sdk/status.h"
 #include "plugins/renderer_mesh/texture.h"
-#include "server/geometry/lie.h"
-#include "server/util/status.h"
 
 namespace nerfvins::mesh {
 

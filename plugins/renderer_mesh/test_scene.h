@@ -8,8 +8,8 @@
 #include <string>
 #include <vector>
 
-#include "server/geometry/lie.h"
-#include "server/util/status.h"
+#include "nerfvins/sdk/lie.h"
+#include "nerfvins/sdk/status.h"
 
 namespace nerfvins::mesh::test_scene {
 

@@ -10,7 +10,7 @@ set(_nerf_core_sources
   volume_render.cc)
 nerfvins_add_library(renderer_nerf_core
   SOURCES ${_nerf_core_sources}
-  PUBLIC_DEPS NerfVins::geometry NerfVins::util Eigen3::Eigen opencv_core opencv_imgproc Threads::Threads
+  PUBLIC_DEPS NerfVins::sdk Eigen3::Eigen opencv_core opencv_imgproc Threads::Threads
   PRIVATE_DEPS opencv_imgcodecs nlohmann_json::nlohmann_json yaml-cpp)
 # Symbols of the core stay inside the plugin .so (only the entry point is exported).
 set_target_properties(nerfvins_renderer_nerf_core PROPERTIES

@@ -28,9 +28,9 @@
 #include <cstdint>
 #include <vector>
 
+#include "nerfvins/sdk/status.h"
 #include "plugins/renderer_nerf/nerf_model.h"
 #include "plugins/renderer_nerf/thread_pool.h"
-#include "server/util/status.h"
 
 namespace nerfvins::nerf {
 

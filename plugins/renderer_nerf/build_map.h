@@ -6,9 +6,9 @@
 
 #include <string>
 
+#include "nerfvins/sdk/status.h"
 #include "plugins/renderer_nerf/nerf_options.h"
 #include "plugins/renderer_nerf/trainer.h"
-#include "server/util/status.h"
 
 namespace nerfvins::nerf {
 

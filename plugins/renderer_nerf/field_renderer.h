@@ -26,13 +26,13 @@
 #include <string>
 #include <vector>
 
+#include "nerfvins/sdk/camera.h"
+#include "nerfvins/sdk/lie.h"
+#include "nerfvins/sdk/status.h"
 #include "plugins/renderer_nerf/keyframes.h"
 #include "plugins/renderer_nerf/nerf_model.h"
 #include "plugins/renderer_nerf/nerf_options.h"
 #include "plugins/renderer_nerf/thread_pool.h"
-#include "server/geometry/camera.h"
-#include "server/geometry/lie.h"
-#include "server/util/status.h"
 
 namespace nerfvins::nerf {
 

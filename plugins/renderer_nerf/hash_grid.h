@@ -24,8 +24,8 @@
 #include <random>
 #include <vector>
 
+#include "nerfvins/sdk/status.h"
 #include "plugins/renderer_nerf/nerf_options.h"
-#include "server/util/status.h"
 
 namespace nerfvins::nerf {
 

@@ -27,8 +27,8 @@
 #include <cstdint>
 #include <string>
 
+#include "nerfvins/sdk/status.h"
 #include "plugins/renderer_nerf/nerf_model.h"
-#include "server/util/status.h"
 
 namespace nerfvins::nerf {
 

@@ -18,13 +18,13 @@
 #include <cstdint>
 #include <vector>
 
+#include "nerfvins/sdk/status.h"
 #include "plugins/renderer_nerf/hash_grid.h"
 #include "plugins/renderer_nerf/mlp.h"
 #include "plugins/renderer_nerf/nerf_options.h"
 #include "plugins/renderer_nerf/occupancy_grid.h"
 #include "plugins/renderer_nerf/scene_space.h"
 #include "plugins/renderer_nerf/spherical_harmonics.h"
-#include "server/util/status.h"
 
 namespace nerfvins::nerf {
 

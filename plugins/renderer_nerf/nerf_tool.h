@@ -9,8 +9,8 @@
 #include <string>
 #include <vector>
 
+#include "nerfvins/sdk/status.h"
 #include "plugins/renderer_nerf/synthetic_scene.h"
-#include "server/util/status.h"
 
 namespace nerfvins::nerf {
 

@@ -19,13 +19,13 @@
 
 #include "nerfvins/plugin_abi.h"
 #include "nerfvins/plugin_helpers.hpp"
+#include "nerfvins/sdk/camera.h"
 #include "plugins/renderer_nerf/baked_field.h"
 #include "plugins/renderer_nerf/build_map.h"
 #include "plugins/renderer_nerf/field_renderer.h"
 #include "plugins/renderer_nerf/model_file.h"
 #include "plugins/renderer_nerf/nerf_options.h"
 #include "plugins/renderer_nerf/thread_pool.h"
-#include "server/geometry/camera.h"
 
 namespace {
 

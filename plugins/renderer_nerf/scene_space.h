@@ -22,8 +22,8 @@
 #include <array>
 #include <string>
 
-#include "server/geometry/lie.h"
-#include "server/util/status.h"
+#include "nerfvins/sdk/lie.h"
+#include "nerfvins/sdk/status.h"
 
 namespace nerfvins::nerf {
 

@@ -40,12 +40,12 @@
 #include <string>
 #include <vector>
 
+#include "nerfvins/sdk/status.h"
 #include "plugins/renderer_nerf/field_renderer.h"
 #include "plugins/renderer_nerf/keyframes.h"
 #include "plugins/renderer_nerf/nerf_model.h"
 #include "plugins/renderer_nerf/nerf_options.h"
 #include "plugins/renderer_nerf/thread_pool.h"
-#include "server/util/status.h"
 
 namespace nerfvins::nerf {
 

@@ -2,7 +2,7 @@
 add_library(nerfvins_estimator_interfaces INTERFACE)
 add_library(NerfVins::estimator_interfaces ALIAS nerfvins_estimator_interfaces)
 target_include_directories(nerfvins_estimator_interfaces INTERFACE $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>)
-target_link_libraries(nerfvins_estimator_interfaces INTERFACE NerfVins::geometry opencv_core)
+target_link_libraries(nerfvins_estimator_interfaces INTERFACE NerfVins::sdk opencv_core)
 
 # The MSCKF library (issue 3) is added below.
 
@@ -11,7 +11,7 @@ target_link_libraries(nerfvins_estimator_interfaces INTERFACE NerfVins::geometry
 # frontend engineer; the filter library has its own block.
 nerfvins_add_library(frontend
   SOURCES frontend/feature_database.cc frontend/klt_tracker.cc
-  PUBLIC_DEPS NerfVins::geometry opencv_core opencv_imgproc
+  PUBLIC_DEPS NerfVins::sdk opencv_core opencv_imgproc
   PRIVATE_DEPS opencv_video opencv_features2d opencv_calib3d)
 nerfvins_add_test(frontend_feature_database_test
   SOURCES frontend/feature_database_test.cc
@@ -28,7 +28,7 @@ nerfvins_add_bench(frontend_bench_tracker
 nerfvins_add_library(estimator
   SOURCES state.cc propagator.cc chi2.cc measurement.cc triangulation.cc feature_update.cc
     msckf_update.cc slam_features.cc initializer.cc zupt.cc options.cc estimator.cc
-  PUBLIC_DEPS NerfVins::frontend NerfVins::geometry NerfVins::util Eigen3::Eigen opencv_core)
+  PUBLIC_DEPS NerfVins::frontend NerfVins::sdk Eigen3::Eigen opencv_core)
 nerfvins_add_test(estimator_propagator_test SOURCES propagator_test.cc DEPS NerfVins::estimator)
 nerfvins_add_test(estimator_chi2_test SOURCES chi2_test.cc DEPS NerfVins::estimator)
 nerfvins_add_test(estimator_state_test SOURCES state_test.cc DEPS NerfVins::estimator)
@@ -59,7 +59,7 @@ nerfvins_add_test(estimator_euroc_static_test SOURCES euroc_static_test.cc
 # NerfVins::matcher, pure OpenCV/Eigen (no plugins).
 nerfvins_add_library(matcher
   SOURCES map/matcher.cc
-  PUBLIC_DEPS NerfVins::estimator_interfaces NerfVins::geometry Eigen3::Eigen opencv_core
+  PUBLIC_DEPS NerfVins::estimator_interfaces NerfVins::sdk Eigen3::Eigen opencv_core
   PRIVATE_DEPS opencv_calib3d)
 nerfvins_add_test(estimator_map_matcher_test SOURCES map/matcher_test.cc DEPS NerfVins::matcher)
 nerfvins_add_bench(bench_matcher SOURCES map/bench_matcher.cc DEPS NerfVins::matcher)

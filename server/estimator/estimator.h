@@ -39,6 +39,7 @@
 #include <unordered_map>
 #include <vector>
 
+#include "nerfvins/sdk/status.h"
 #include "server/estimator/feature_update.h"
 #include "server/estimator/frontend/tracker.h"
 #include "server/estimator/initializer.h"
@@ -48,7 +49,6 @@
 #include "server/estimator/state.h"
 #include "server/estimator/zupt.h"
 #include "server/sensor/types.h"
-#include "server/util/status.h"
 
 namespace nerfvins::estimator {
 

@@ -35,9 +35,9 @@
 #include <optional>
 #include <string>
 
+#include "nerfvins/sdk/status.h"
 #include "server/estimator/state.h"
 #include "server/sensor/types.h"
-#include "server/util/status.h"
 
 namespace nerfvins::estimator {
 

@@ -31,7 +31,7 @@
 
 #include <Eigen/Core>
 
-#include "server/geometry/lie.h"
+#include "nerfvins/sdk/lie.h"
 
 namespace nerfvins::estimator {
 

@@ -4,7 +4,7 @@
 
 #include <sstream>
 
-#include "server/util/yaml_reader.h"
+#include "nerfvins/sdk/yaml_reader.h"
 
 namespace nerfvins::estimator {
 namespace {

@@ -25,12 +25,12 @@
 
 #include <string>
 
+#include "nerfvins/sdk/status.h"
 #include "server/estimator/frontend/klt_tracker.h"
 #include "server/estimator/initializer.h"
 #include "server/estimator/msckf_update.h"
 #include "server/estimator/slam_features.h"
 #include "server/estimator/zupt.h"
-#include "server/util/status.h"
 
 namespace nerfvins::estimator {
 

@@ -52,9 +52,9 @@
 #include <deque>
 #include <vector>
 
+#include "nerfvins/sdk/status.h"
 #include "server/estimator/state.h"
 #include "server/sensor/types.h"
-#include "server/util/status.h"
 
 namespace nerfvins::estimator {
 

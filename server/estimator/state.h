@@ -49,9 +49,9 @@
 #include <utility>
 #include <vector>
 
+#include "nerfvins/sdk/lie.h"
+#include "nerfvins/sdk/status.h"
 #include "server/estimator/frontend/feature_database.h"
-#include "server/geometry/lie.h"
-#include "server/util/status.h"
 
 namespace nerfvins::estimator {
 

@@ -26,8 +26,8 @@
 #include <string>
 #include <vector>
 
-#include "server/geometry/lie.h"
-#include "server/util/status.h"
+#include "nerfvins/sdk/lie.h"
+#include "nerfvins/sdk/status.h"
 
 namespace nerfvins::estimator {
 

@@ -1,7 +1,7 @@
 # dlopen + ABI checks + adapters from plugins to the estimator's interfaces.
 nerfvins_add_library(plugin_host
   SOURCES plugin_host.cc adapters.cc conversions.cc
-  PUBLIC_DEPS NerfVins::estimator_interfaces NerfVins::sdk NerfVins::util
+  PUBLIC_DEPS NerfVins::estimator_interfaces NerfVins::sdk
   PRIVATE_DEPS yaml-cpp ${CMAKE_DL_LIBS})
 
 nerfvins_add_test(plugin_host_conversions_test

@@ -6,9 +6,9 @@
 #include <opencv2/core.hpp>
 
 #include "nerfvins/plugin_abi.h"
-#include "server/geometry/camera.h"
-#include "server/geometry/lie.h"
-#include "server/util/status.h"
+#include "nerfvins/sdk/camera.h"
+#include "nerfvins/sdk/lie.h"
+#include "nerfvins/sdk/status.h"
 
 namespace nerfvins {
 

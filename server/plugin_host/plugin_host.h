@@ -48,9 +48,9 @@
 #include <vector>
 
 #include "nerfvins/plugin_abi.h"
+#include "nerfvins/sdk/status.h"
 #include "server/estimator/interfaces/descriptor.h"
 #include "server/estimator/interfaces/renderer.h"
-#include "server/util/status.h"
 
 namespace YAML {
 class Node;

@@ -1,6 +1,6 @@
 nerfvins_add_library(sensor
   SOURCES text_io.cc kalibr_io.cc asl_io.cc tum_io.cc
-  PUBLIC_DEPS NerfVins::geometry
+  PUBLIC_DEPS NerfVins::sdk
   PRIVATE_DEPS yaml-cpp)
 nerfvins_add_test(sensor_kalibr_io_test SOURCES kalibr_io_test.cc DEPS NerfVins::sensor)
 nerfvins_add_test(sensor_asl_io_test SOURCES asl_io_test.cc DEPS NerfVins::sensor)

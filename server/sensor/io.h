@@ -26,8 +26,8 @@
 #include <string>
 #include <vector>
 
+#include "nerfvins/sdk/status.h"
 #include "server/sensor/types.h"
-#include "server/util/status.h"
 
 namespace nerfvins {
 

@@ -7,7 +7,7 @@
 #include <string>
 #include <vector>
 
-#include "server/util/status.h"
+#include "nerfvins/sdk/status.h"
 
 namespace nerfvins::sensor_internal {
 

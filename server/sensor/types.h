@@ -10,8 +10,8 @@
 #include <string>
 #include <vector>
 
-#include "server/geometry/camera.h"
-#include "server/geometry/lie.h"
+#include "nerfvins/sdk/camera.h"
+#include "nerfvins/sdk/lie.h"
 
 namespace nerfvins {
 

@@ -1,5 +1,5 @@
 // Conversions between the nerfvins.v1 protobuf messages and the library types
-// (server/sensor/types.h, server/geometry/lie.h), shared by the server and the
+// (server/sensor/types.h, nerfvins/sdk/lie.h), shared by the server and the
 // client library. Every From* conversion validates its input: non-finite
 // values, non-unit quaternions, bad sizes are INVALID_ARGUMENT naming the
 // field path (e.g. "open.calibration.camera.fx must be finite and > 0, got nan").
@@ -12,10 +12,10 @@
 #include <string>
 #include <vector>
 
+#include "nerfvins/sdk/lie.h"
+#include "nerfvins/sdk/status.h"
 #include "nerfvins/v1/localization.pb.h"
-#include "server/geometry/lie.h"
 #include "server/sensor/types.h"
-#include "server/util/status.h"
 
 namespace nerfvins::service {
 

@@ -17,8 +17,8 @@
 #include <opencv2/core.hpp>
 #include <string>
 
+#include "nerfvins/sdk/status.h"
 #include "nerfvins/v1/localization.pb.h"
-#include "server/util/status.h"
 
 namespace nerfvins::service {
 

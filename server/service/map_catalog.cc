@@ -6,7 +6,7 @@
 #include <filesystem>
 #include <set>
 
-#include "server/util/yaml_reader.h"
+#include "nerfvins/sdk/yaml_reader.h"
 
 namespace nerfvins::service {
 namespace fs = std::filesystem;

@@ -12,8 +12,8 @@
 #include <string>
 #include <vector>
 
+#include "nerfvins/sdk/status.h"
 #include "server/service/server_options.h"
-#include "server/util/status.h"
 
 namespace nerfvins::service {
 

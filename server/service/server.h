@@ -12,9 +12,9 @@
 #include <memory>
 #include <string>
 
+#include "nerfvins/sdk/status.h"
 #include "server/service/session_factory.h"
 #include "server/service/session_manager.h"
-#include "server/util/status.h"
 
 namespace grpc {
 class Server;

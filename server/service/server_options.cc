@@ -7,7 +7,7 @@
 #include <fstream>
 #include <sstream>
 
-#include "server/util/yaml_reader.h"
+#include "nerfvins/sdk/yaml_reader.h"
 
 namespace nerfvins::service {
 namespace fs = std::filesystem;

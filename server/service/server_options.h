@@ -43,8 +43,8 @@
 #include <string>
 #include <vector>
 
+#include "nerfvins/sdk/status.h"
 #include "server/plugin_host/plugin_host.h"
-#include "server/util/status.h"
 
 namespace nerfvins::service {
 

@@ -58,11 +58,11 @@
 #include <string>
 #include <thread>
 
+#include "nerfvins/sdk/status.h"
 #include "nerfvins/v1/localization.pb.h"
 #include "server/sensor/types.h"
 #include "server/service/session_factory.h"
 #include "server/service/session_pipeline.h"
-#include "server/util/status.h"
 
 namespace spdlog {
 class logger;

@@ -6,8 +6,8 @@
 #include <filesystem>
 #include <fstream>
 
+#include "nerfvins/sdk/yaml_reader.h"
 #include "server/sensor/io.h"
-#include "server/util/yaml_reader.h"
 
 namespace nerfvins::service {
 namespace fs = std::filesystem;

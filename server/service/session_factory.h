@@ -25,6 +25,7 @@
 #include <string>
 #include <vector>
 
+#include "nerfvins/sdk/status.h"
 #include "nerfvins/v1/localization.pb.h"
 #include "server/estimator/localizer.h"
 #include "server/estimator/options.h"
@@ -33,7 +34,6 @@
 #include "server/service/map_catalog.h"
 #include "server/service/server_options.h"
 #include "server/service/session_pipeline.h"
-#include "server/util/status.h"
 
 namespace nerfvins::service {
 

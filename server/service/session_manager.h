@@ -16,9 +16,9 @@
 #include <thread>
 #include <vector>
 
+#include "nerfvins/sdk/status.h"
 #include "server/service/session.h"
 #include "server/service/session_factory.h"
-#include "server/util/status.h"
 
 namespace nerfvins::service {
 

@@ -27,16 +27,16 @@
 #include <optional>
 #include <string>
 
+#include "nerfvins/sdk/lie.h"
+#include "nerfvins/sdk/status.h"
 #include "server/estimator/estimator.h"
 #include "server/estimator/interfaces/descriptor.h"
 #include "server/estimator/interfaces/renderer.h"
 #include "server/estimator/localizer.h"
 #include "server/estimator/options.h"
-#include "server/geometry/lie.h"
 #include "server/sensor/types.h"
 #include "server/service/conversions.h"
 #include "server/service/map_catalog.h"
-#include "server/util/status.h"
 
 namespace nerfvins::service {
 

@@ -33,7 +33,7 @@ set_tests_properties(install_sdk_example_build PROPERTIES
 # The checks, one ctest entry per TEST(); each requires the fixture.
 add_executable(install_plugin_example_test install_plugin_example_test.cc)
 target_link_libraries(install_plugin_example_test PRIVATE
-  NerfVins::plugin_host NerfVins::plugin_contract NerfVins::geometry NerfVins::testkit
+  NerfVins::plugin_host NerfVins::plugin_contract NerfVins::sdk NerfVins::testkit
   GTest::gtest GTest::gtest_main)
 gtest_discover_tests(install_plugin_example_test
   DISCOVERY_TIMEOUT 60

@@ -24,8 +24,8 @@
 #include <string>
 #include <vector>
 
-#include "server/geometry/camera.h"
-#include "server/geometry/lie.h"
+#include "nerfvins/sdk/camera.h"
+#include "nerfvins/sdk/lie.h"
 #include "server/plugin_host/conversions.h"
 #include "server/plugin_host/plugin_host.h"
 #include "tests/testkit/plugin_contract.h"

@@ -2,7 +2,7 @@
 # nerfvins-eval command line.
 nerfvins_add_library(eval
   SOURCES eval.cc plot.cc run_eval.cc
-  PUBLIC_DEPS NerfVins::sensor NerfVins::geometry NerfVins::util nlohmann_json::nlohmann_json
+  PUBLIC_DEPS NerfVins::sensor NerfVins::sdk nlohmann_json::nlohmann_json
               opencv_core
   PRIVATE_DEPS opencv_imgproc opencv_imgcodecs)
 

@@ -1,7 +1,7 @@
 // Trajectory evaluation: time association, alignment, ATE / RPE / NEES /
 // recall. The library behind `nerfvins-eval` and the paper benchmark.
 //
-// Frames and conventions (server/geometry/lie.h):
+// Frames and conventions (nerfvins/sdk/lie.h):
 //  * A trajectory is a list of StampedPose with T_world_body; the estimate
 //    lives in its own world frame `est`, the ground truth in `gt`.
 //  * Alignment finds T_gt_est, a Sim(3) (scale 1 except for kSim3), that maps
@@ -46,9 +46,9 @@
 
 #include <nlohmann/json.hpp>
 
-#include "server/geometry/lie.h"
+#include "nerfvins/sdk/lie.h"
+#include "nerfvins/sdk/status.h"
 #include "server/sensor/types.h"
-#include "server/util/status.h"
 
 namespace nerfvins::eval {
 

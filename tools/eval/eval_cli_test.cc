@@ -11,7 +11,7 @@
 #include <string>
 #include <vector>
 
-#include "server/geometry/lie.h"
+#include "nerfvins/sdk/lie.h"
 #include "tests/testkit/testkit.h"
 
 namespace nerfvins {

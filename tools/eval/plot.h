@@ -17,7 +17,7 @@
 
 #include <opencv2/core.hpp>
 
-#include "server/util/status.h"
+#include "nerfvins/sdk/status.h"
 #include "tools/eval/eval.h"
 
 namespace nerfvins::eval {

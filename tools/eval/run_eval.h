@@ -8,7 +8,7 @@
 #include <ostream>
 #include <string>
 
-#include "server/util/status.h"
+#include "nerfvins/sdk/status.h"
 #include "tools/eval/eval.h"
 
 namespace nerfvins::eval {

@@ -27,7 +27,7 @@ target_compile_options(nerfvins_health_proto PRIVATE -w)
 
 nerfvins_add_library(health_probe
   SOURCES health_probe.cc
-  PUBLIC_DEPS NerfVins::util
+  PUBLIC_DEPS NerfVins::sdk
   PRIVATE_DEPS nerfvins_health_proto gRPC::grpc++)
 
 nerfvins_add_executable(nerfvins-health-probe SOURCES main.cc

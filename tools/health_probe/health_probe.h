@@ -11,7 +11,7 @@
 
 #include <string>
 
-#include "server/util/status.h"
+#include "nerfvins/sdk/status.h"
 
 namespace nerfvins::health_probe {
 

@@ -4,7 +4,7 @@
 #   nerfvins-map   thin CLI (CLI11) over the library
 nerfvins_add_library(map
   SOURCES sha256.cc transforms_json.cc map_yaml.cc keyframe_selection.cc run_map.cc
-  PUBLIC_DEPS NerfVins::geometry NerfVins::util NerfVins::estimator_interfaces yaml-cpp
+  PUBLIC_DEPS NerfVins::sdk NerfVins::estimator_interfaces yaml-cpp
   PRIVATE_DEPS NerfVins::sensor NerfVins::plugin_host nlohmann_json::nlohmann_json
                opencv_imgcodecs opencv_imgproc)
 
@@ -25,7 +25,7 @@ endif()
 add_library(nerfvins_map_test_dataset STATIC test_dataset.cc)
 target_include_directories(nerfvins_map_test_dataset PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(nerfvins_map_test_dataset
-  PUBLIC NerfVins::geometry NerfVins::util PRIVATE NerfVins::sensor opencv_imgcodecs opencv_imgproc)
+  PUBLIC NerfVins::sdk PRIVATE NerfVins::sensor opencv_imgcodecs opencv_imgproc)
 
 nerfvins_add_test(map_unit_test
   SOURCES map_unit_test.cc

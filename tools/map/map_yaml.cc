@@ -3,7 +3,7 @@
 #include <filesystem>
 #include <fstream>
 
-#include "server/util/yaml_reader.h"
+#include "nerfvins/sdk/yaml_reader.h"
 #include "tools/map/sha256.h"
 
 namespace nerfvins::map {

@@ -6,7 +6,7 @@
 #include <cstdint>
 #include <string>
 
-#include "server/util/status.h"
+#include "nerfvins/sdk/status.h"
 
 namespace nerfvins::map {
 

@@ -9,9 +9,9 @@
 #include <string>
 #include <vector>
 
-#include "server/geometry/camera.h"
-#include "server/geometry/lie.h"
-#include "server/util/status.h"
+#include "nerfvins/sdk/camera.h"
+#include "nerfvins/sdk/lie.h"
+#include "nerfvins/sdk/status.h"
 
 namespace nerfvins::map::testing {
 

@@ -23,8 +23,8 @@
 #include <string>
 #include <vector>
 
+#include "nerfvins/sdk/status.h"
 #include "server/estimator/localizer.h"
-#include "server/util/status.h"
 
 namespace nerfvins::run {
 

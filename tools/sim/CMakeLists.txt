@@ -4,7 +4,7 @@
 #   nerfvins-sim-texture-stats  FAST / ORB / KLT measurements of a dataset
 nerfvins_add_library(sim
   SOURCES se3_spline.cc imu_synth.cc texture.cc ar_table_scene.cc sim.cc texture_stats.cc
-  PUBLIC_DEPS NerfVins::geometry NerfVins::sensor NerfVins::util opencv_core
+  PUBLIC_DEPS NerfVins::sdk NerfVins::sensor opencv_core
   PRIVATE_DEPS NerfVins::plugin_host opencv_imgproc opencv_imgcodecs opencv_features2d
                opencv_video Threads::Threads)
 

@@ -30,9 +30,9 @@
 #include <string>
 #include <vector>
 
-#include "server/geometry/lie.h"
+#include "nerfvins/sdk/lie.h"
+#include "nerfvins/sdk/status.h"
 #include "server/sensor/types.h"
-#include "server/util/status.h"
 
 namespace nerfvins::sim {
 

@@ -19,8 +19,8 @@
 #include <cstdint>
 #include <vector>
 
+#include "nerfvins/sdk/status.h"
 #include "server/sensor/types.h"
-#include "server/util/status.h"
 #include "tools/sim/se3_spline.h"
 
 namespace nerfvins::sim {

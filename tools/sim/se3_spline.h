@@ -53,9 +53,9 @@
 
 #include <vector>
 
-#include "server/geometry/lie.h"
+#include "nerfvins/sdk/lie.h"
+#include "nerfvins/sdk/status.h"
 #include "server/sensor/types.h"
-#include "server/util/status.h"
 
 namespace nerfvins::sim {
 

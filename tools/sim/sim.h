@@ -32,9 +32,9 @@
 #include <string>
 #include <vector>
 
-#include "server/geometry/camera.h"
-#include "server/geometry/lie.h"
-#include "server/util/status.h"
+#include "nerfvins/sdk/camera.h"
+#include "nerfvins/sdk/lie.h"
+#include "nerfvins/sdk/status.h"
 #include "tools/sim/ar_table_scene.h"
 #include "tools/sim/se3_spline.h"
 

@@ -21,7 +21,7 @@
 
 #include <string>
 
-#include "server/util/status.h"
+#include "nerfvins/sdk/status.h"
 
 namespace nerfvins::sim {
 

@@ -25,7 +25,7 @@
 // in turn backpressures the server).
 //
 // Errors: every call returns a nerfvins::Status whose code is the gRPC code
-// (server/util/status.h mirrors grpc::StatusCode) and whose message is the
+// (nerfvins/sdk/status.h mirrors grpc::StatusCode) and whose message is the
 // server's (e.g. "INVALID_ARGUMENT: frame at 123 ns: image is 100x240, ...").
 #pragma once
 
@@ -37,9 +37,9 @@
 #include <string>
 #include <vector>
 
-#include "server/geometry/lie.h"
+#include "nerfvins/sdk/lie.h"
+#include "nerfvins/sdk/status.h"
 #include "server/sensor/types.h"
-#include "server/util/status.h"
 
 namespace nerfvins::client {
 

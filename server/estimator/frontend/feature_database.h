@@ -15,7 +15,7 @@
 #include <utility>
 #include <vector>
 
-#include "server/geometry/lie.h"
+#include "nerfvins/sdk/lie.h"
 
 namespace nerfvins {
 

@@ -66,11 +66,11 @@
 #include <string>
 #include <vector>
 
+#include "nerfvins/sdk/camera.h"
+#include "nerfvins/sdk/lie.h"
+#include "nerfvins/sdk/status.h"
 #include "server/estimator/frontend/feature_database.h"
 #include "server/estimator/frontend/tracker.h"
-#include "server/geometry/camera.h"
-#include "server/geometry/lie.h"
-#include "server/util/status.h"
 
 namespace nerfvins {
 

@@ -8,8 +8,8 @@
 #include <utility>
 #include <vector>
 
+#include "nerfvins/sdk/status.h"
 #include "server/estimator/frontend/feature_database.h"
-#include "server/util/status.h"
 
 namespace nerfvins {
 

@@ -50,11 +50,11 @@
 #include <thread>
 #include <vector>
 
+#include "nerfvins/sdk/yaml_reader.h"
 #include "server/estimator/estimator.h"
 #include "server/estimator/interfaces/descriptor.h"
 #include "server/estimator/interfaces/renderer.h"
 #include "server/estimator/map/matcher.h"
-#include "server/util/yaml_reader.h"
 
 namespace nerfvins::estimator {
 

@@ -50,10 +50,10 @@
 #include <string>
 #include <vector>
 
+#include "nerfvins/sdk/camera.h"
+#include "nerfvins/sdk/lie.h"
+#include "nerfvins/sdk/status.h"
 #include "server/estimator/interfaces/descriptor.h"
-#include "server/geometry/camera.h"
-#include "server/geometry/lie.h"
-#include "server/util/status.h"
 
 namespace nerfvins {
 

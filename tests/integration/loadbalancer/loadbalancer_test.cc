@@ -23,7 +23,7 @@
 #include <string>
 #include <vector>
 
-#include "client/loadtest_testdata.h"
+#include "client/loadtest/testdata.h"
 #include "nerfvins/client.h"
 #include "tests/integration/service/process_util.h"
 #include "tests/testkit/testkit.h"

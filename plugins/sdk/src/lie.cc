@@ -1,4 +1,4 @@
-#include "server/geometry/lie.h"
+#include "nerfvins/sdk/lie.h"
 
 #include <Eigen/SVD>
 

@@ -1,4 +1,4 @@
-#include "server/util/yaml_reader.h"
+#include "nerfvins/sdk/yaml_reader.h"
 
 #include <gtest/gtest.h>
 

@@ -1,6 +1,6 @@
 // The load-test runner: sessions, the open-loop schedule, latency recording
 // and find-max (see client/loadtest.h).
-#include "client/loadtest.h"
+#include "client/loadtest/loadtest.h"
 
 #include <sys/resource.h>
 #include <unistd.h>

@@ -1,4 +1,4 @@
-#include "client/loadtest_testdata.h"
+#include "client/loadtest/testdata.h"
 
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>

@@ -57,8 +57,8 @@
 #include <vector>
 
 #include "nerfvins/client.h"
+#include "nerfvins/sdk/status.h"
 #include "server/sensor/types.h"
-#include "server/util/status.h"
 
 namespace nerfvins::client::loadtest {
 

@@ -1,9 +1,9 @@
 // nerfvins-paper-eval: the NeRF-VINS paper's tables and figures on the
-// simulated AR-table world (tests/bench/paper_eval/paper_eval.h).
+// simulated AR-table world (tools/paper_eval/paper_eval.h).
 #include <CLI/CLI.hpp>
 #include <iostream>
 
-#include "tests/bench/paper_eval/paper_eval.h"
+#include "tools/paper_eval/paper_eval.h"
 
 int main(int argc, char** argv) {
   using namespace nerfvins::bench;

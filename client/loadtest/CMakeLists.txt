@@ -1,18 +1,17 @@
-# The `loadtest` subcommand of nerfvins-client (client/loadtest*.{h,cc}),
-# included from client/CMakeLists.txt.
+# The `loadtest` subcommand of nerfvins-client (client/loadtest/).
 #   NerfVins::client_loadtest           RunLoadTest / RunFindMax / LoadDataset + AddLoadtestCommand
 #   NerfVins::client_loadtest_testdata  the synthetic stream as an ASL folder (tests only)
 nerfvins_add_library(client_loadtest
-  SOURCES loadtest.cc loadtest_dataset.cc loadtest_report.cc loadtest_command.cc
-  PUBLIC_DEPS NerfVins::client NerfVins::sensor NerfVins::util CLI11::CLI11
+  SOURCES loadtest.cc dataset.cc report.cc command.cc
+  PUBLIC_DEPS NerfVins::client NerfVins::sensor NerfVins::sdk CLI11::CLI11
   PRIVATE_DEPS NerfVins::proto NerfVins::service_convert nlohmann_json::nlohmann_json
                opencv_core opencv_imgproc opencv_imgcodecs Threads::Threads)
 target_link_libraries(nerfvins-client PRIVATE NerfVins::client_loadtest)
 
 if(NERFVINS_BUILD_TESTS)
   nerfvins_add_library(client_loadtest_testdata
-    SOURCES loadtest_testdata.cc
-    PUBLIC_DEPS NerfVins::service_testing NerfVins::sensor NerfVins::util
+    SOURCES testdata.cc
+    PUBLIC_DEPS NerfVins::service_testing NerfVins::sensor NerfVins::sdk
     PRIVATE_DEPS opencv_imgcodecs)
 
   # Statistics, the real-time criterion, find-max, the schedule, the dataset, the JSON.
@@ -20,7 +19,7 @@ if(NERFVINS_BUILD_TESTS)
     DEPS NerfVins::client_loadtest NerfVins::client_loadtest_testdata nlohmann_json::nlohmann_json
     LABELS unit)
   # Short open-loop runs against an in-process server on loopback.
-  nerfvins_add_test(client_loadtest_integration_test SOURCES loadtest_integration_test.cc
+  nerfvins_add_test(client_loadtest_integration_test SOURCES integration_test.cc
     DEPS NerfVins::client_loadtest NerfVins::client_loadtest_testdata NerfVins::service
          nlohmann_json::nlohmann_json
     LABELS integration TIMEOUT 240)

@@ -11,9 +11,9 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
-#include "client/loadtest.h"
-#include "client/loadtest_command.h"
-#include "client/loadtest_testdata.h"
+#include "client/loadtest/command.h"
+#include "client/loadtest/loadtest.h"
+#include "client/loadtest/testdata.h"
 #include "server/service/server.h"
 #include "server/service/session_factory.h"
 #include "tests/testkit/testkit.h"

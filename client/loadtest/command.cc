@@ -1,4 +1,4 @@
-#include "client/loadtest_command.h"
+#include "client/loadtest/command.h"
 
 #include <algorithm>
 #include <chrono>
@@ -12,7 +12,7 @@
 #include <thread>
 #include <vector>
 
-#include "client/loadtest.h"
+#include "client/loadtest/loadtest.h"
 
 namespace nerfvins::client {
 

@@ -9,7 +9,7 @@ endif()
 add_library(nerfvins_paper_eval STATIC paper_eval.cc reloc_baseline.cc)
 target_include_directories(nerfvins_paper_eval PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(nerfvins_paper_eval
-  PUBLIC NerfVins::util NerfVins::sensor
+  PUBLIC NerfVins::sdk NerfVins::sensor
   PRIVATE NerfVins::sim NerfVins::map NerfVins::run NerfVins::eval NerfVins::plugin_host NerfVins::matcher
           nlohmann_json::nlohmann_json opencv_core opencv_imgcodecs opencv_calib3d)
 target_compile_definitions(nerfvins_paper_eval PRIVATE

@@ -10,7 +10,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "client/loadtest.h"
+#include "client/loadtest/loadtest.h"
 #include "nerfvins/v1/localization.pb.h"
 #include "server/sensor/io.h"
 #include "server/service/conversions.h"

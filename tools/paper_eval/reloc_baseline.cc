@@ -1,4 +1,4 @@
-#include "tests/bench/paper_eval/reloc_baseline.h"
+#include "tools/paper_eval/reloc_baseline.h"
 
 #include <algorithm>
 #include <chrono>

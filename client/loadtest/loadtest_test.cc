@@ -1,6 +1,6 @@
 // Unit tests of the load test: percentiles, the real-time criterion, the
 // find-max search, the open-loop schedule, the dataset loader and the JSON.
-#include "client/loadtest.h"
+#include "client/loadtest/loadtest.h"
 
 #include <gtest/gtest.h>
 
@@ -11,7 +11,7 @@
 #include <numeric>
 #include <set>
 
-#include "client/loadtest_testdata.h"
+#include "client/loadtest/testdata.h"
 #include "server/sensor/io.h"
 #include "tests/testkit/testkit.h"
 

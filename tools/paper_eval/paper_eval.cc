@@ -1,4 +1,4 @@
-#include "tests/bench/paper_eval/paper_eval.h"
+#include "tools/paper_eval/paper_eval.h"
 
 #include <sys/utsname.h>
 
@@ -23,10 +23,10 @@
 #include "server/estimator/localizer.h"
 #include "server/plugin_host/plugin_host.h"
 #include "server/sensor/io.h"
-#include "tests/bench/paper_eval/reloc_baseline.h"
 #include "tools/eval/eval.h"
 #include "tools/eval/plot.h"
 #include "tools/map/run_map.h"
+#include "tools/paper_eval/reloc_baseline.h"
 #include "tools/run/run.h"
 #include "tools/sim/sim.h"
 

@@ -1,6 +1,6 @@
 // paper_eval: our versions of the NeRF-VINS paper's tables and figures
 // (Katragadda et al. 2023, Tables I-IV, Figs. of recall and RPE) on the
-// simulated AR-table world, in one call. Issue 7 (tests/bench/paper_eval) and
+// simulated AR-table world, in one call. Issue 7 (tools/paper_eval) and
 // the acceptance setup of issue 4.
 //
 // Protocol:
@@ -34,7 +34,7 @@
 #include <string>
 #include <vector>
 
-#include "server/util/status.h"
+#include "nerfvins/sdk/status.h"
 
 namespace nerfvins::bench {
 

@@ -20,8 +20,8 @@
 #include <Eigen/Core>
 #include <string>
 
-#include "server/geometry/lie.h"
-#include "server/util/status.h"
+#include "nerfvins/sdk/lie.h"
+#include "nerfvins/sdk/status.h"
 
 namespace nerfvins {
 

@@ -1,4 +1,4 @@
-#include "server/util/status.h"
+#include "nerfvins/sdk/status.h"
 
 namespace nerfvins {
 

@@ -7,7 +7,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
-#include "client/loadtest.h"
+#include "client/loadtest/loadtest.h"
 
 namespace nerfvins::client::loadtest {
 

@@ -1,4 +1,4 @@
-#include "server/geometry/camera.h"
+#include "nerfvins/sdk/camera.h"
 
 #include <gtest/gtest.h>
 

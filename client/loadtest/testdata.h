@@ -7,8 +7,8 @@
 
 #include <string>
 
+#include "nerfvins/sdk/status.h"
 #include "server/service/testing/synthetic_stream.h"
-#include "server/util/status.h"
 
 namespace nerfvins::client::loadtest {
 

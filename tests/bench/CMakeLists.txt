@@ -1,2 +1,0 @@
-# Accuracy benchmarks (not Google Benchmark): one folder per benchmark.
-nerfvins_add_subdirs(paper_eval)
