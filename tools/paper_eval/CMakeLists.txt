@@ -6,7 +6,7 @@ if(NOT (TARGET nerfvins_sim AND TARGET nerfvins_map AND TARGET nerfvins_run AND 
   return()
 endif()
 
-add_library(nerfvins_paper_eval STATIC paper_eval.cc reloc_baseline.cc)
+add_library(nerfvins_paper_eval STATIC paper_eval.cc report.cc reloc_baseline.cc util.cc)
 target_include_directories(nerfvins_paper_eval PUBLIC ${PROJECT_SOURCE_DIR})
 target_link_libraries(nerfvins_paper_eval
   PUBLIC NerfVins::sdk NerfVins::sensor

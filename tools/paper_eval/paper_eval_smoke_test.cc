@@ -2,8 +2,8 @@
 // configuration (ar_table_02 only, 3 s, descriptors orb + akaze, every
 // method), then the checks that every table, figure and results.json exist,
 // hold numbers where the method ran, and that a second call resumes (skips
-// every step). The first call runs two steps at a time (--jobs 2), the
-// resuming one the default single step.
+// every step) and writes the same tables. The first call runs two steps at a
+// time (--jobs 2), the resuming one the default single step.
 #include <gtest/gtest.h>
 
 #include <cstdio>
@@ -108,11 +108,15 @@ TEST(PaperEvalSmokeTest, WritesTablesWithNumbersAndResumes) {
   EXPECT_GT(r["reloc"]["ar_table_02"]["evaluated"].get<int>(), 0);
   EXPECT_NE(r.value("commit", ""), "");
 
-  // Resume: nothing is redone.
+  // Resume: nothing is redone, and the report rebuilt from the same step outputs
+  // has the same Tables I, II and IV (Table III's caption has the load average).
   std::string log2;
   ASSERT_EQ(RunCommand(cmd, &log2), 0) << log2;
   EXPECT_EQ(log2.find(" ...\n"), std::string::npos) << "a step ran again:\n" << log2;
   EXPECT_NE(log2.find("skipped (outputs exist)"), std::string::npos) << log2;
+  EXPECT_EQ(ReadFile(fs::path(out) / "table1.md"), t1);
+  EXPECT_EQ(ReadFile(fs::path(out) / "table2.md"), t2);
+  EXPECT_EQ(ReadFile(fs::path(out) / "table4.md"), t4);
 }
 
 // --jobs changes only what runs beside what: with synchronous map updates the

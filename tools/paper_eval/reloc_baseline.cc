@@ -85,6 +85,212 @@ struct Attempt {
   SE3d T_map_cam;
 };
 
+/// What every frame of the baseline uses: the inputs, the plugins and the constants.
+struct Context {
+  Context(const RelocOptions& options, const CameraCalibration& calibration,
+          const map::TransformsJson& keyframes, PluginRenderer& renderer_plugin,
+          PluginDescriptorExtractor& descriptor_plugin)
+      : o(options),
+        calib(calibration),
+        kf(keyframes),
+        renderer(renderer_plugin),
+        descriptor(descriptor_plugin),
+        T_cam_imu(calibration.T_imu_cam.inverse()),
+        cos_max(std::cos(options.max_angle_deg * M_PI / 180.0)),
+        K(cv::Mat::eye(3, 3, CV_64F)),
+        reproj(options.ransac_reproj_px / calibration.camera.fx()) {
+    mopts.ratio = options.ratio;
+    mopts.mutual_check = true;
+  }
+
+  const RelocOptions& o;
+  const CameraCalibration& calib;
+  const map::TransformsJson& kf;
+  PluginRenderer& renderer;
+  PluginDescriptorExtractor& descriptor;
+  MatcherOptions mopts;
+  const SE3d T_cam_imu;
+  const double cos_max;  ///< cos(max_angle_deg)
+  const cv::Mat K;       ///< identity: PnP in normalized coordinates
+  const double reproj;   ///< RANSAC threshold in normalized units
+};
+
+/// Steps 1-2: the k_nearest keyframes (score, index), best first, whose
+/// optical axis is within max_angle_deg of the prior's.
+std::vector<std::pair<double, int>> NearestKeyframes(const Context& c,
+                                                     const SE3d& T_map_cam_prior) {
+  const Vec3 z_prior = T_map_cam_prior.R().col(2);
+  std::vector<std::pair<double, int>> scored;
+  for (size_t i = 0; i < c.kf.frames.size(); ++i) {
+    const SE3d& T = c.kf.frames[i].T_map_cam;
+    const double cos_angle = std::clamp(T.R().col(2).dot(z_prior), -1.0, 1.0);
+    if (cos_angle < c.cos_max) continue;
+    scored.emplace_back((T.p() - T_map_cam_prior.p()).norm() + std::acos(cos_angle),
+                        static_cast<int>(i));
+  }
+  std::sort(scored.begin(), scored.end());
+  if (scored.size() > static_cast<size_t>(c.o.k_nearest)) scored.resize(c.o.k_nearest);
+  return scored;
+}
+
+/// Step 5: EPnP in RANSAC on the 2D-3D correspondences, refined with
+/// Levenberg-Marquardt on the inliers. `a.matches` is the caller's.
+Attempt SolvePnp(const Context& c, const std::vector<cv::Point3f>& object,
+                 const std::vector<cv::Point2f>& image, int matches) {
+  Attempt a;
+  a.matches = matches;
+  if (object.size() < 6) {
+    a.failure = "matching";
+    return a;
+  }
+  cv::Mat rvec, tvec;
+  std::vector<int> inliers;
+  bool ok = false;
+  try {
+    ok = cv::solvePnPRansac(object, image, c.K, cv::noArray(), rvec, tvec, false,
+                            c.o.ransac_iterations, static_cast<float>(c.reproj), 0.999, inliers,
+                            cv::SOLVEPNP_EPNP);
+  } catch (const cv::Exception&) {
+    ok = false;
+  }
+  if (!ok || inliers.size() < 4) {
+    a.failure = "pnp";
+    return a;
+  }
+  // Refine on the inliers (Levenberg-Marquardt on the reprojection error).
+  std::vector<cv::Point3f> oi;
+  std::vector<cv::Point2f> ii;
+  for (int i : inliers) {
+    oi.push_back(object[i]);
+    ii.push_back(image[i]);
+  }
+  try {
+    cv::solvePnPRefineLM(oi, ii, c.K, cv::noArray(), rvec, tvec);
+  } catch (const cv::Exception&) {
+  }
+  cv::Mat Rcv;
+  cv::Rodrigues(rvec, Rcv);
+  Mat3 R_cam_map;
+  for (int r = 0; r < 3; ++r)
+    for (int col = 0; col < 3; ++col) R_cam_map(r, col) = Rcv.at<double>(r, col);
+  const Vec3 p_cam_map(tvec.at<double>(0), tvec.at<double>(1), tvec.at<double>(2));
+  if (!R_cam_map.allFinite() || !p_cam_map.allFinite()) {
+    a.failure = "pnp";
+    return a;
+  }
+  a.solved = true;
+  a.inliers = static_cast<int>(inliers.size());
+  a.T_map_cam = SE3d(R_cam_map, p_cam_map).inverse();
+  return a;
+}
+
+/// Steps 3-5 for one keyframe: render it with depth, match the live image to
+/// the render, back-project the matched rendered keypoints and solve PnP.
+/// A render failure is an Attempt that failed; a renderer without depth or a
+/// plugin error is an error.
+Result<Attempt> TryKeyframe(const Context& c, const FeatureSet& live, int idx) {
+  const map::MapFrame& key = c.kf.frames[idx];
+  Result<RenderedView> view = c.renderer.Render(key.T_map_cam, c.kf.camera);
+  if (!view.ok()) {
+    Attempt a;
+    a.failure = "render";
+    return a;
+  }
+  if (view->depth.empty()) {
+    return FailedPreconditionError("reloc: renderer '" + c.o.renderer +
+                                   "' returned no depth (the baseline needs depth)");
+  }
+  Result<FeatureSet> rendered =
+      c.descriptor.DetectAndDescribe(view->rgb, cv::Mat(), c.o.max_features);
+  if (!rendered.ok())
+    return rendered.status().WithContext("reloc: rendered keyframe " + std::to_string(idx));
+  Result<std::vector<DescriptorMatch>> matches = MatchFeatures(live, *rendered, c.mopts);
+  if (!matches.ok())
+    return matches.status().WithContext("reloc: matching keyframe " + std::to_string(idx));
+  std::vector<cv::Point3f> object;
+  std::vector<cv::Point2f> image;
+  for (const DescriptorMatch& m : *matches) {
+    const cv::Point2f& ur = rendered->keypoints[m.train].pt;
+    const float d = DepthAt(view->depth, ur);
+    if (d <= 0) continue;
+    Vec3 b;
+    if (!view->camera.Unproject(Vec2(ur.x, ur.y), &b) || b.z() <= 1e-9) continue;
+    const Vec3 p_map = view->T_map_rendered * (b * (d / b.z()));
+    const cv::Point2f& ul = live.keypoints[m.query].pt;
+    Vec2 xy;
+    if (!c.calib.camera.UndistortToNormalized(Vec2(ul.x, ul.y), &xy)) continue;
+    object.emplace_back(static_cast<float>(p_map.x()), static_cast<float>(p_map.y()),
+                        static_cast<float>(p_map.z()));
+    image.emplace_back(static_cast<float>(xy.x()), static_cast<float>(xy.y()));
+  }
+  return SolvePnp(c, object, image, static_cast<int>(matches->size()));
+}
+
+/// Steps 3-5 over the nearest keyframes: the solution with the most inliers
+/// (its keyframe index in *keyframe), or the last failure and the most matches.
+Result<Attempt> BestKeyframe(const Context& c, const ImageRecord& rec,
+                             const std::vector<std::pair<double, int>>& scored, int* keyframe) {
+  Attempt best;
+  best.failure = scored.empty() ? "no keyframe" : "";
+  if (scored.empty()) return best;
+  const cv::Mat live = cv::imread(rec.path, cv::IMREAD_GRAYSCALE);
+  if (live.empty()) return DataLossError(rec.path + ": cannot read the image");
+  Result<FeatureSet> live_features =
+      c.descriptor.DetectAndDescribe(live, cv::Mat(), c.o.max_features);
+  if (!live_features.ok()) return live_features.status().WithContext(rec.path + ": live image");
+  std::string last_failure;
+  for (const auto& [score, idx] : scored) {
+    (void)score;
+    NV_ASSIGN_OR_RETURN(Attempt a, TryKeyframe(c, *live_features, idx));
+    if (a.solved && (!best.solved || a.inliers > best.inliers)) {
+      best = a;
+      *keyframe = idx;
+    } else if (!best.solved && !a.solved) {
+      last_failure = a.failure;
+      if (a.matches > best.matches) best.matches = a.matches;
+    }
+  }
+  if (!best.solved) best.failure = last_failure.empty() ? "render" : last_failure;
+  return best;
+}
+
+/// Step 6: the frame's pose, its error against the ground truth and its verdict.
+void Judge(const Context& c, const Attempt& best, const SE3d& T_world_imu_gt, RelocFrame* frame) {
+  frame->solved = best.solved;
+  frame->matches = best.matches;
+  frame->inliers = best.inliers;
+  if (!best.solved) {
+    frame->failure = best.failure;
+    return;
+  }
+  frame->T_world_imu = best.T_map_cam * c.T_cam_imu;
+  frame->err_cm = 100.0 * (frame->T_world_imu.p() - T_world_imu_gt.p()).norm();
+  frame->err_deg = AngleDeg(frame->T_world_imu.q(), T_world_imu_gt.q());
+  if (best.inliers < c.o.min_inliers) {
+    frame->failure = "inliers";
+  } else if (frame->err_cm > c.o.max_error_cm || frame->err_deg > c.o.max_error_deg) {
+    frame->failure = "error";
+  } else {
+    frame->success = true;
+  }
+}
+
+/// Counts the frame in the result's totals and keeps it.
+void Tally(const RelocFrame& frame, RelocResult* result) {
+  ++result->evaluated;
+  if (frame.solved) ++result->solved;
+  if (frame.success) {
+    ++result->succeeded;
+  } else if (frame.failure == "inliers") {
+    ++result->fail_inliers;
+  } else if (frame.failure == "error") {
+    ++result->fail_error;
+  } else {
+    ++result->fail_no_solution;
+  }
+  result->frames.push_back(frame);
+}
+
 }  // namespace
 
 Result<RelocResult> RunRelocBaseline(const RelocOptions& o) {
@@ -114,14 +320,8 @@ Result<RelocResult> RunRelocBaseline(const RelocOptions& o) {
   NV_ASSIGN_OR_RETURN(std::unique_ptr<PluginDescriptorExtractor> descriptor,
                       host.CreateDescriptor(o.descriptor, o.descriptor_config));
 
-  MatcherOptions mopts;
-  mopts.ratio = o.ratio;
-  mopts.mutual_check = true;
-  const SE3d T_cam_imu = calib.T_imu_cam.inverse();
+  const Context c(o, calib, kf, *renderer, *descriptor);
   const int64_t td_ns = static_cast<int64_t>(std::llround(calib.time_offset_s * 1e9));
-  const double cos_max = std::cos(o.max_angle_deg * M_PI / 180.0);
-  const cv::Mat K = cv::Mat::eye(3, 3, CV_64F);
-  const double reproj = o.ransac_reproj_px / calib.camera.fx();
 
   RelocResult result;
   result.renderer = o.renderer;
@@ -140,152 +340,15 @@ Result<RelocResult> RunRelocBaseline(const RelocOptions& o) {
     RelocFrame frame;
     frame.t_cam_ns = rec.t_ns;
     frame.t_imu_s = t_imu_s;
-
-    // 1-2: the nearest keyframes to the prior.
-    const SE3d T_map_cam_prior = *T_world_imu_vio * calib.T_imu_cam;
-    const Vec3 z_prior = T_map_cam_prior.R().col(2);
-    std::vector<std::pair<double, int>> scored;
-    for (size_t i = 0; i < kf.frames.size(); ++i) {
-      const SE3d& T = kf.frames[i].T_map_cam;
-      const double c = std::clamp(T.R().col(2).dot(z_prior), -1.0, 1.0);
-      if (c < cos_max) continue;
-      scored.emplace_back((T.p() - T_map_cam_prior.p()).norm() + std::acos(c), static_cast<int>(i));
-    }
-    std::sort(scored.begin(), scored.end());
-    if (scored.size() > static_cast<size_t>(o.k_nearest)) scored.resize(o.k_nearest);
-
-    Attempt best;
-    best.failure = scored.empty() ? "no keyframe" : "";
-    if (!scored.empty()) {
-      const cv::Mat live = cv::imread(rec.path, cv::IMREAD_GRAYSCALE);
-      if (live.empty()) return DataLossError(rec.path + ": cannot read the image");
-      Result<FeatureSet> live_features =
-          descriptor->DetectAndDescribe(live, cv::Mat(), o.max_features);
-      if (!live_features.ok()) return live_features.status().WithContext(rec.path + ": live image");
-      std::string last_failure;
-      for (const auto& [score, idx] : scored) {
-        (void)score;
-        const map::MapFrame& key = kf.frames[idx];
-        Result<RenderedView> view = renderer->Render(key.T_map_cam, kf.camera);
-        if (!view.ok()) {
-          last_failure = "render";
-          continue;
-        }
-        if (view->depth.empty()) {
-          return FailedPreconditionError("reloc: renderer '" + o.renderer +
-                                         "' returned no depth (the baseline needs depth)");
-        }
-        Result<FeatureSet> rendered =
-            descriptor->DetectAndDescribe(view->rgb, cv::Mat(), o.max_features);
-        if (!rendered.ok())
-          return rendered.status().WithContext("reloc: rendered keyframe " + std::to_string(idx));
-        Result<std::vector<DescriptorMatch>> matches =
-            MatchFeatures(*live_features, *rendered, mopts);
-        if (!matches.ok())
-          return matches.status().WithContext("reloc: matching keyframe " + std::to_string(idx));
-        std::vector<cv::Point3f> object;
-        std::vector<cv::Point2f> image;
-        for (const DescriptorMatch& m : *matches) {
-          const cv::Point2f& ur = rendered->keypoints[m.train].pt;
-          const float d = DepthAt(view->depth, ur);
-          if (d <= 0) continue;
-          Vec3 b;
-          if (!view->camera.Unproject(Vec2(ur.x, ur.y), &b) || b.z() <= 1e-9) continue;
-          const Vec3 p_map = view->T_map_rendered * (b * (d / b.z()));
-          const cv::Point2f& ul = live_features->keypoints[m.query].pt;
-          Vec2 xy;
-          if (!calib.camera.UndistortToNormalized(Vec2(ul.x, ul.y), &xy)) continue;
-          object.emplace_back(static_cast<float>(p_map.x()), static_cast<float>(p_map.y()),
-                              static_cast<float>(p_map.z()));
-          image.emplace_back(static_cast<float>(xy.x()), static_cast<float>(xy.y()));
-        }
-        Attempt a;
-        a.matches = static_cast<int>(matches->size());
-        if (object.size() < 6) {
-          a.failure = "matching";
-        } else {
-          cv::Mat rvec, tvec;
-          std::vector<int> inliers;
-          bool ok = false;
-          try {
-            ok = cv::solvePnPRansac(object, image, K, cv::noArray(), rvec, tvec, false,
-                                    o.ransac_iterations, static_cast<float>(reproj), 0.999, inliers,
-                                    cv::SOLVEPNP_EPNP);
-          } catch (const cv::Exception&) {
-            ok = false;
-          }
-          if (!ok || inliers.size() < 4) {
-            a.failure = "pnp";
-          } else {
-            // Refine on the inliers (Levenberg-Marquardt on the reprojection error).
-            std::vector<cv::Point3f> oi;
-            std::vector<cv::Point2f> ii;
-            for (int i : inliers) {
-              oi.push_back(object[i]);
-              ii.push_back(image[i]);
-            }
-            try {
-              cv::solvePnPRefineLM(oi, ii, K, cv::noArray(), rvec, tvec);
-            } catch (const cv::Exception&) {
-            }
-            cv::Mat Rcv;
-            cv::Rodrigues(rvec, Rcv);
-            Mat3 R_cam_map;
-            for (int r = 0; r < 3; ++r)
-              for (int c = 0; c < 3; ++c) R_cam_map(r, c) = Rcv.at<double>(r, c);
-            const Vec3 p_cam_map(tvec.at<double>(0), tvec.at<double>(1), tvec.at<double>(2));
-            if (!R_cam_map.allFinite() || !p_cam_map.allFinite()) {
-              a.failure = "pnp";
-            } else {
-              a.solved = true;
-              a.inliers = static_cast<int>(inliers.size());
-              a.T_map_cam = SE3d(R_cam_map, p_cam_map).inverse();
-            }
-          }
-        }
-        if (a.solved && (!best.solved || a.inliers > best.inliers)) {
-          best = a;
-          frame.keyframe = idx;
-        } else if (!best.solved && !a.solved) {
-          last_failure = a.failure;
-          if (a.matches > best.matches) best.matches = a.matches;
-        }
-      }
-      if (!best.solved) best.failure = last_failure.empty() ? "render" : last_failure;
-    }
-
-    frame.solved = best.solved;
-    frame.matches = best.matches;
-    frame.inliers = best.inliers;
-    if (best.solved) {
-      frame.T_world_imu = best.T_map_cam * T_cam_imu;
-      frame.err_cm = 100.0 * (frame.T_world_imu.p() - T_world_imu_gt->p()).norm();
-      frame.err_deg = AngleDeg(frame.T_world_imu.q(), T_world_imu_gt->q());
-      if (best.inliers < o.min_inliers) {
-        frame.failure = "inliers";
-      } else if (frame.err_cm > o.max_error_cm || frame.err_deg > o.max_error_deg) {
-        frame.failure = "error";
-      } else {
-        frame.success = true;
-      }
-    } else {
-      frame.failure = best.failure;
-    }
+    // The prior is the VIO pose (T_map_world = identity, see the header).
+    const std::vector<std::pair<double, int>> scored =
+        NearestKeyframes(c, *T_world_imu_vio * calib.T_imu_cam);
+    NV_ASSIGN_OR_RETURN(Attempt best, BestKeyframe(c, rec, scored, &frame.keyframe));
+    Judge(c, best, *T_world_imu_gt, &frame);
     frame.ms =
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     if (!scored.empty()) frame_ms.push_back(frame.ms);
-    ++result.evaluated;
-    if (frame.solved) ++result.solved;
-    if (frame.success) {
-      ++result.succeeded;
-    } else if (frame.failure == "inliers") {
-      ++result.fail_inliers;
-    } else if (frame.failure == "error") {
-      ++result.fail_error;
-    } else {
-      ++result.fail_no_solution;
-    }
-    result.frames.push_back(frame);
+    Tally(frame, &result);
   }
   if (result.evaluated == 0) {
     return InvalidArgumentError(o.dataset_dir + ": no image has both a VIO pose (" +
