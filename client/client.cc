@@ -2,6 +2,7 @@
 
 #include <grpcpp/grpcpp.h>
 
+#include <algorithm>
 #include <atomic>
 #include <condition_variable>
 #include <deque>
@@ -184,8 +185,17 @@ Result<std::vector<PluginDescription>> Client::ListPlugins(double timeout_s) {
   grpc::Status s = impl_->stub->ListPlugins(&ctx, pb::ListPluginsRequest(), &r);
   if (!s.ok()) return FromGrpc(s);
   std::vector<PluginDescription> out;
-  for (const pb::PluginInfo& p : r.plugins())
-    out.push_back({p.name(), p.kind(), p.version(), p.description()});
+  for (const pb::PluginInfo& p : r.plugins()) {
+    PluginDescription d;
+    d.name = p.name();
+    d.kind = p.kind();
+    d.version = p.version();
+    d.description = p.description();
+    d.abi_major = p.abi_major();
+    d.abi_minor = p.abi_minor();
+    d.path = p.path();
+    out.push_back(std::move(d));
+  }
   return out;
 }
 

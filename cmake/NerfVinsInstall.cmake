@@ -7,15 +7,19 @@
 #   nerfvins_add_plugin      -> <p>/lib/nerfvins/plugins/libnerfvins_<kind>_<name>.so
 #   plugins/sdk              -> <p>/include/nerfvins/{plugin_abi.h,plugin_helpers.hpp,sdk/*.h}
 #   proto/                   -> <p>/share/nerfvins/proto/nerfvins/v1/*.proto
+#   client/                  -> <p>/include/nerfvins/{client.h,client_proto.h}
 # This file adds, at the end of the top-level directory (the targets exist then):
 #   config/                  -> <p>/share/nerfvins/config (server and estimator presets)
 #   NerfVins::proto          -> <p>/lib/libnerfvins_proto.a + <p>/include/nerfvins/generated/
+#   NerfVins::client         -> <p>/lib/libnerfvins_client.a + the two static libraries it
+#                               links (libnerfvins_service_convert.a, libnerfvins_sensor.a)
 #   the CMake package        -> <p>/lib/cmake/NerfVins/ (NerfVinsConfig.cmake, version file,
 #                               NerfVinsTargets.cmake = NerfVins::plugin_sdk,
 #                               NerfVinsProtoTargets.cmake = NerfVins::proto,
+#                               NerfVinsClientTargets.cmake = NerfVins::client,
 #                               NerfVinsPluginHelpers.cmake = nerfvins_configure_plugin())
 # so that `find_package(NerfVins)` works for out-of-tree plugins and client apps
-# (docs/PLUGINS.md, examples/plugin_minimal, tests/install).
+# (docs/PLUGINS.md, examples/plugin_minimal, examples/client_minimal, tests/install).
 
 include(CMakePackageConfigHelpers)
 
@@ -70,6 +74,27 @@ function(_nerfvins_install_package)
       DESTINATION ${NERFVINS_CMAKE_INSTALL_DIR})
   endif()
 
+  # --- Client library: NerfVins::client (nerfvins/client.h, nerfvins/client_proto.h) --------
+  # Its headers are installed by client/CMakeLists.txt. It is static, so what it links
+  # privately comes with it as link-only targets without headers: the proto <-> library
+  # conversions it shares with the server (nerfvins_service_convert) and the sensor module
+  # they build on (nerfvins_sensor). The system packages it links (gRPC, Protobuf, OpenCV
+  # core/imgproc/imgcodecs) are found by NerfVinsConfig.cmake.
+  set(_have_client FALSE)
+  if(_have_proto AND TARGET nerfvins_client)
+    set(_have_client TRUE)
+    set_target_properties(nerfvins_client PROPERTIES EXPORT_NAME client)
+    set_target_properties(nerfvins_service_convert PROPERTIES EXPORT_NAME internal_service_convert)
+    set_target_properties(nerfvins_sensor PROPERTIES EXPORT_NAME internal_sensor)
+    install(TARGETS nerfvins_client nerfvins_service_convert nerfvins_sensor
+      EXPORT NerfVinsClientTargets
+      ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+    install(EXPORT NerfVinsClientTargets
+      NAMESPACE NerfVins::
+      FILE NerfVinsClientTargets.cmake
+      DESTINATION ${NERFVINS_CMAKE_INSTALL_DIR})
+  endif()
+
   # --- Config presets (relative paths inside them are relative to their folder) -----------
   install(DIRECTORY ${PROJECT_SOURCE_DIR}/config/
     DESTINATION ${NERFVINS_CONFIG_INSTALL_DIR}
@@ -77,6 +102,7 @@ function(_nerfvins_install_package)
 
   # --- The package files --------------------------------------------------------------------
   set(NERFVINS_PACKAGE_HAVE_PROTO ${_have_proto})
+  set(NERFVINS_PACKAGE_HAVE_CLIENT ${_have_client})
   configure_package_config_file(
     ${PROJECT_SOURCE_DIR}/cmake/NerfVinsConfig.cmake.in
     ${PROJECT_BINARY_DIR}/package/NerfVinsConfig.cmake

@@ -1,4 +1,10 @@
-# The `loadtest` subcommand of nerfvins-client (client/loadtest/).
+# The `loadtest` subcommand of nerfvins-client (client/loadtest/), on the client library:
+#   loadtest.h, loadtest.cc   the runner: sessions, the open-loop schedule, latency, find-max
+#   dataset.cc                LoadDataset: an ASL folder + Kalibr calibration, frames encoded once
+#   report.cc                 statistics, the real-time criterion, the table and the JSON
+#   command.h, command.cc     the CLI11 subcommand (AddLoadtestCommand, used by cli/main.cc)
+#   testdata.h, testdata.cc   the synthetic stream as an ASL folder (tests only)
+# Libraries:
 #   NerfVins::client_loadtest           RunLoadTest / RunFindMax / LoadDataset + AddLoadtestCommand
 #   NerfVins::client_loadtest_testdata  the synthetic stream as an ASL folder (tests only)
 nerfvins_add_library(client_loadtest

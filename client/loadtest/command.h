@@ -1,4 +1,4 @@
-// The `loadtest` subcommand of nerfvins-client (see client/loadtest.h).
+// The `loadtest` subcommand of nerfvins-client (see client/loadtest/loadtest.h).
 #pragma once
 
 #include <CLI/CLI.hpp>

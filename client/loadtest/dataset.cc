@@ -1,5 +1,5 @@
 // LoadDataset: reads an ASL folder + Kalibr calibration and encodes every
-// frame once for the load test (client/loadtest.h).
+// frame once for the load test (client/loadtest/loadtest.h).
 #include <algorithm>
 #include <chrono>
 #include <cmath>

@@ -1,5 +1,5 @@
 // The load-test runner: sessions, the open-loop schedule, latency recording
-// and find-max (see client/loadtest.h).
+// and find-max (see client/loadtest/loadtest.h).
 #include "client/loadtest/loadtest.h"
 
 #include <sys/resource.h>

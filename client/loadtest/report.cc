@@ -1,5 +1,5 @@
 // Statistics, the real-time criterion and the outputs (table, JSON) of the
-// load test (client/loadtest.h).
+// load test (client/loadtest/loadtest.h).
 #include <algorithm>
 #include <cmath>
 #include <cstdio>

@@ -1,12 +1,14 @@
-# A minimal out-of-tree client of nerfvins-server, built against an installed
-# NerfVins with the generated gRPC API (component `proto`, docs/PLUGINS.md):
+# Minimal out-of-tree clients of nerfvins-server, built against an installed
+# NerfVins with the client library (component `client`, docs/PLUGINS.md section 8):
 #
 #   cmake -S examples/client_minimal -B build-client -DCMAKE_PREFIX_PATH=$HOME/nerfvins
 #   cmake --build build-client
-#   build-client/nerfvins-example-status 127.0.0.1:50051
+#   build-client/nerfvins-example-status 127.0.0.1:50051   # status, plugins, maps
+#   build-client/nerfvins-example-stream 127.0.0.1:50051   # a 2 s session, one pose per frame
 #
-# Needs Protobuf and gRPC (Debian 12: libprotobuf-dev libgrpc++-dev), which
-# find_package(NerfVins COMPONENTS proto) looks up itself.
+# find_package(NerfVins COMPONENTS client) looks up what the library links
+# itself: Protobuf, gRPC and OpenCV (Debian 12: libprotobuf-dev libgrpc++-dev
+# libopencv-dev).
 cmake_minimum_required(VERSION 3.16)
 project(nerfvins_client_minimal VERSION 1.0.0 LANGUAGES CXX)
 
@@ -16,10 +18,12 @@ if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
 endif()
 
-# NerfVins::proto: nerfvins/v1/localization.{pb,grpc.pb}.h + the compiled messages and stubs.
-find_package(NerfVins 0.1 REQUIRED COMPONENTS proto)
+# NerfVins::client: nerfvins/client.h (Client, Session) + the SDK types it uses.
+find_package(NerfVins 0.1 REQUIRED COMPONENTS client)
 
-add_executable(nerfvins-example-status status.cc)
-target_link_libraries(nerfvins-example-status PRIVATE NerfVins::proto)
-target_compile_options(nerfvins-example-status PRIVATE -Wall -Wextra)
-install(TARGETS nerfvins-example-status RUNTIME DESTINATION bin)
+foreach(_example status stream)
+  add_executable(nerfvins-example-${_example} ${_example}.cc)
+  target_link_libraries(nerfvins-example-${_example} PRIVATE NerfVins::client)
+  target_compile_options(nerfvins-example-${_example} PRIVATE -Wall -Wextra)
+  install(TARGETS nerfvins-example-${_example} RUNTIME DESTINATION bin)
+endforeach()

@@ -1,26 +1,23 @@
 // nerfvins-example-status: asks a nerfvins-server for its status, plugins and
-// maps through the generated gRPC API (nerfvins/v1/localization.proto) and
-// prints them. A minimal out-of-tree client (docs/PLUGINS.md); a real AR app
-// would rather link the client library's Session API or stream with
-// Localize().
+// maps through the client library (nerfvins/client.h, NerfVins::client) and
+// prints them. A minimal out-of-tree client (docs/PLUGINS.md section 8);
+// nerfvins-example-stream (stream.cc) streams a session.
 //
 //   nerfvins-example-status [--token TOKEN] [--timeout SECONDS] HOST:PORT
 //
-// Exit codes: 0 on success, 1 when an RPC fails (the gRPC code and message are
-// printed), 2 for bad arguments.
-#include <grpcpp/grpcpp.h>
-
-#include <chrono>
+// Exit codes: 0 on success, 1 when the server cannot be reached or an RPC
+// fails (the status code and message are printed), 2 for bad arguments.
 #include <cstdio>
 #include <cstdlib>
 #include <memory>
 #include <string>
+#include <vector>
 
-#include "nerfvins/v1/localization.grpc.pb.h"
+#include "nerfvins/client.h"
 
 namespace {
 
-namespace pb = nerfvins::v1;
+namespace nvc = nerfvins::client;
 
 void Usage(FILE* out) {
   std::fprintf(out,
@@ -28,25 +25,16 @@ void Usage(FILE* out) {
                "Prints a nerfvins-server's status, plugins and maps (plaintext gRPC).\n");
 }
 
-/// A context with the deadline and the bearer token (if any).
-std::unique_ptr<grpc::ClientContext> Context(double timeout_s, const std::string& token) {
-  auto ctx = std::make_unique<grpc::ClientContext>();
-  ctx->set_deadline(std::chrono::system_clock::now() +
-                    std::chrono::milliseconds(static_cast<long long>(timeout_s * 1000)));
-  if (!token.empty()) ctx->AddMetadata("authorization", "Bearer " + token);
-  return ctx;
-}
-
-int Fail(const char* rpc, const grpc::Status& s) {
-  std::fprintf(stderr, "nerfvins-example-status: %s failed: code %d: %s\n", rpc,
-               static_cast<int>(s.error_code()), s.error_message().c_str());
+int Fail(const char* what, const nerfvins::Status& s) {
+  std::fprintf(stderr, "nerfvins-example-status: %s failed: %s\n", what, s.ToString().c_str());
   return 1;
 }
 
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string address, token;
+  nvc::ConnectOptions co;
+  co.address.clear();
   double timeout_s = 5.0;
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
@@ -56,7 +44,7 @@ int main(int argc, char** argv) {
     } else if ((arg == "--token" || arg == "--timeout") && i + 1 < argc) {
       const std::string value = argv[++i];
       if (arg == "--token") {
-        token = value;
+        co.token = value;
       } else {
         char* end = nullptr;
         timeout_s = std::strtod(value.c_str(), &end);
@@ -67,44 +55,41 @@ int main(int argc, char** argv) {
           return 2;
         }
       }
-    } else if (!arg.empty() && arg[0] != '-' && address.empty()) {
-      address = arg;
+    } else if (!arg.empty() && arg[0] != '-' && co.address.empty()) {
+      co.address = arg;
     } else {
       std::fprintf(stderr, "nerfvins-example-status: unexpected argument '%s'\n", arg.c_str());
       Usage(stderr);
       return 2;
     }
   }
-  if (address.empty()) {
+  if (co.address.empty()) {
     std::fprintf(stderr, "nerfvins-example-status: HOST:PORT is required\n");
     Usage(stderr);
     return 2;
   }
 
-  const auto channel = grpc::CreateChannel(address, grpc::InsecureChannelCredentials());
-  const auto stub = pb::Localization::NewStub(channel);
+  co.connect_timeout_s = timeout_s;
+  nerfvins::Result<std::unique_ptr<nvc::Client>> client = nvc::Client::Connect(co);
+  if (!client.ok()) return Fail("Connect", client.status());
 
-  pb::GetStatusResponse status;
-  grpc::Status s =
-      stub->GetStatus(Context(timeout_s, token).get(), pb::GetStatusRequest(), &status);
-  if (!s.ok()) return Fail("GetStatus", s);
-  std::printf("server %s, up %.1f s, sessions %d/%d\n", status.server_version().c_str(),
-              status.uptime_seconds(), status.active_sessions(), status.max_sessions());
+  nerfvins::Result<nvc::ServerStatusInfo> status = (*client)->GetStatus(timeout_s);
+  if (!status.ok()) return Fail("GetStatus", status.status());
+  std::printf("server %s, up %.1f s, sessions %d/%d\n", status->server_version.c_str(),
+              status->uptime_seconds, status->active_sessions, status->max_sessions);
 
-  pb::ListPluginsResponse plugins;
-  s = stub->ListPlugins(Context(timeout_s, token).get(), pb::ListPluginsRequest(), &plugins);
-  if (!s.ok()) return Fail("ListPlugins", s);
-  std::printf("%d plugins:\n", plugins.plugins_size());
-  for (const pb::PluginInfo& p : plugins.plugins())
-    std::printf("  %s %s %s (ABI %u.%u) %s\n", p.kind().c_str(), p.name().c_str(),
-                p.version().c_str(), p.abi_major(), p.abi_minor(), p.path().c_str());
+  nerfvins::Result<std::vector<nvc::PluginDescription>> plugins = (*client)->ListPlugins(timeout_s);
+  if (!plugins.ok()) return Fail("ListPlugins", plugins.status());
+  std::printf("%zu plugins:\n", plugins->size());
+  for (const nvc::PluginDescription& p : *plugins)
+    std::printf("  %s %s %s (ABI %u.%u) %s\n", p.kind.c_str(), p.name.c_str(), p.version.c_str(),
+                p.abi_major, p.abi_minor, p.path.c_str());
 
-  pb::ListMapsResponse maps;
-  s = stub->ListMaps(Context(timeout_s, token).get(), pb::ListMapsRequest(), &maps);
-  if (!s.ok()) return Fail("ListMaps", s);
-  std::printf("%d maps:\n", maps.maps_size());
-  for (const pb::MapInfo& m : maps.maps())
-    std::printf("  %s (renderer %s, descriptor %s, %d keyframes)\n", m.id().c_str(),
-                m.renderer_plugin().c_str(), m.descriptor_plugin().c_str(), m.num_keyframes());
+  nerfvins::Result<std::vector<nvc::MapDescription>> maps = (*client)->ListMaps(timeout_s);
+  if (!maps.ok()) return Fail("ListMaps", maps.status());
+  std::printf("%zu maps:\n", maps->size());
+  for (const nvc::MapDescription& m : *maps)
+    std::printf("  %s (renderer %s, descriptor %s, %d keyframes)\n", m.id.c_str(),
+                m.renderer_plugin.c_str(), m.descriptor_plugin.c_str(), m.num_keyframes);
   return 0;
 }

@@ -1,9 +1,10 @@
 # The installed package: `cmake --install` of this build into a scratch prefix,
 # examples/plugin_minimal and examples/client_minimal built out of tree against
-# it (find_package(NerfVins)), the example plugins loaded from the prefix through
-# the contract kit and the real plugin host, and the installed server queried by
-# the example client (install_plugin_example_test.cc). Label `install` (+ integration):
-# it compiles two small projects (three files, ~20 s on 2 cores).
+# it (find_package(NerfVins), COMPONENTS client for the clients), the example
+# plugins loaded from the prefix through the contract kit and the real plugin
+# host, and the installed server on loopback queried and streamed to by the
+# example clients (install_plugin_example_test.cc). Label `install` (+ integration):
+# it compiles two small projects (four files, ~40 s on 2 cores).
 #   ctest -L install
 # Needs the whole tree built (cmake --install copies every installed target).
 if(NOT NERFVINS_BUILD_TESTS)

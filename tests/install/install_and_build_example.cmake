@@ -1,14 +1,15 @@
 # ctest fixture (cmake -P): install this build into a fresh prefix, then
 # configure, build and install examples/plugin_minimal out of tree against it
 # with find_package(NerfVins), into the same prefix, and build
-# examples/client_minimal against it (find_package(NerfVins COMPONENTS proto)).
+# examples/client_minimal against it (find_package(NerfVins COMPONENTS client):
+# the installed client library, its headers and the SDK types they use).
 # Fails with the step named and the tail of its output.
 #
 #   cmake -DBUILD_DIR=<build> -DSOURCE_DIR=<repo> -DWORK_DIR=<scratch>
 #         -DGENERATOR=<generator> -DCXX_COMPILER=<c++> -P install_and_build_example.cmake
 # Result: <WORK_DIR>/prefix (the install tree + the example's plugins in
 # <prefix>/lib/nerfvins/plugins), <WORK_DIR>/example-build,
-# <WORK_DIR>/client-build/nerfvins-example-status, logs in <WORK_DIR>/*.log.
+# <WORK_DIR>/client-build/nerfvins-example-{status,stream}, logs in <WORK_DIR>/*.log.
 cmake_minimum_required(VERSION 3.25)
 foreach(_var BUILD_DIR SOURCE_DIR WORK_DIR GENERATOR CXX_COMPILER)
   if(NOT DEFINED ${_var} OR "${${_var}}" STREQUAL "")
@@ -60,13 +61,17 @@ run_step(example_configure "find_package(NerfVins) against ${_prefix}"
     -DCMAKE_COMPILE_WARNING_AS_ERROR=ON)
 
 # The package that was found must be the one just installed.
-file(STRINGS ${_example_build}/CMakeCache.txt _found REGEX "^NerfVins_DIR:")
-string(REGEX REPLACE "^NerfVins_DIR:[A-Z]+=" "" _found "${_found}")
-file(REAL_PATH "${_found}" _found_real)
-file(REAL_PATH "${_prefix}/lib/cmake/NerfVins" _expected_real)
-if(NOT _found_real STREQUAL _expected_real)
-  message(FATAL_ERROR "find_package(NerfVins) found '${_found}', expected '${_expected_real}'")
-endif()
+function(expect_installed_package build_dir)
+  file(STRINGS ${build_dir}/CMakeCache.txt _found REGEX "^NerfVins_DIR:")
+  string(REGEX REPLACE "^NerfVins_DIR:[A-Z]+=" "" _found "${_found}")
+  file(REAL_PATH "${_found}" _found_real)
+  file(REAL_PATH "${_prefix}/lib/cmake/NerfVins" _expected_real)
+  if(NOT _found_real STREQUAL _expected_real)
+    message(FATAL_ERROR "${build_dir}: find_package(NerfVins) found '${_found}', expected "
+                        "'${_expected_real}'")
+  endif()
+endfunction()
+expect_installed_package(${_example_build})
 
 run_step(example_build "compiling examples/plugin_minimal"
   ${CMAKE_COMMAND} --build ${_example_build} --parallel 2)
@@ -78,9 +83,9 @@ foreach(_so libnerfvins_renderer_checker.so libnerfvins_descriptor_patch.so)
     message(FATAL_ERROR "the example install did not produce ${_prefix}/lib/nerfvins/plugins/${_so}")
   endif()
 endforeach()
-# The client example: find_package(NerfVins COMPONENTS proto), the generated gRPC API.
+# The client examples: find_package(NerfVins COMPONENTS client), the installed client library.
 set(_client_build ${WORK_DIR}/client-build)
-run_step(client_configure "find_package(NerfVins COMPONENTS proto) against ${_prefix}"
+run_step(client_configure "find_package(NerfVins COMPONENTS client) against ${_prefix}"
   ${CMAKE_COMMAND} -S ${SOURCE_DIR}/examples/client_minimal -B ${_client_build} -G ${GENERATOR}
     -DCMAKE_BUILD_TYPE=Release
     -DCMAKE_CXX_COMPILER=${CXX_COMPILER}
@@ -88,11 +93,14 @@ run_step(client_configure "find_package(NerfVins COMPONENTS proto) against ${_pr
     -DCMAKE_FIND_USE_PACKAGE_REGISTRY=OFF
     -DCMAKE_FIND_USE_SYSTEM_PACKAGE_REGISTRY=OFF
     -DCMAKE_COMPILE_WARNING_AS_ERROR=ON)
-run_step(client_build "compiling examples/client_minimal"
+expect_installed_package(${_client_build})
+run_step(client_build "compiling examples/client_minimal against the installed client library"
   ${CMAKE_COMMAND} --build ${_client_build} --parallel 2)
-if(NOT EXISTS ${_client_build}/nerfvins-example-status)
-  message(FATAL_ERROR "the client example did not produce ${_client_build}/nerfvins-example-status")
-endif()
+foreach(_exe nerfvins-example-status nerfvins-example-stream)
+  if(NOT EXISTS ${_client_build}/${_exe})
+    message(FATAL_ERROR "the client example did not produce ${_client_build}/${_exe}")
+  endif()
+endforeach()
 
 message(STATUS "installed ${_prefix}; example plugins in ${_prefix}/lib/nerfvins/plugins; "
-               "example client ${_client_build}/nerfvins-example-status")
+               "example clients ${_client_build}/nerfvins-example-{status,stream}")

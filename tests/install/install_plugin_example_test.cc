@@ -2,10 +2,12 @@
 // install_sdk_example_build (install_and_build_example.cmake) has run
 // `cmake --install` of this build into a temporary prefix and built and
 // installed examples/plugin_minimal out of tree against it with
-// find_package(NerfVins), and built examples/client_minimal against it; its
+// find_package(NerfVins), and built examples/client_minimal against the
+// installed client library (find_package(NerfVins COMPONENTS client)); its
 // scratch folder comes in $NERFVINS_TEST_INSTALL_WORK.
-// These tests then check the installed tree, run the installed tools, and load
-// the example's plugins from <prefix>/lib/nerfvins/plugins through the ABI
+// These tests then check the installed tree, run the installed tools, run the
+// example clients against the installed server on loopback, and load the
+// example's plugins from <prefix>/lib/nerfvins/plugins through the ABI
 // contract kit and the real plugin host.
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -19,6 +21,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <memory>
 #include <opencv2/core.hpp>
 #include <sstream>
 #include <string>
@@ -117,7 +120,7 @@ constexpr std::array<uint8_t, 3> kBackground{90, 140, 200};
 // The installed tree
 // ---------------------------------------------------------------------------
 
-TEST(InstallTree, HoldsToolsPluginsSdkPackageProtoAndPresets) {
+TEST(InstallTree, HoldsToolsPluginsSdkPackageProtoClientAndPresets) {
   const std::string p = Prefix();
   ASSERT_FALSE(p.empty());
   for (const char* rel :
@@ -130,8 +133,13 @@ TEST(InstallTree, HoldsToolsPluginsSdkPackageProtoAndPresets) {
         "include/nerfvins/plugin_helpers.hpp",
         "include/nerfvins/generated/nerfvins/v1/localization.pb.h",
         "include/nerfvins/generated/nerfvins/v1/localization.grpc.pb.h", "lib/libnerfvins_proto.a",
+        // The client library and the static libraries it links.
+        "include/nerfvins/client.h", "include/nerfvins/client_proto.h",
+        "include/nerfvins/sdk/sensor_types.h", "lib/libnerfvins_client.a",
+        "lib/libnerfvins_service_convert.a", "lib/libnerfvins_sensor.a",
         "lib/cmake/NerfVins/NerfVinsConfig.cmake", "lib/cmake/NerfVins/NerfVinsConfigVersion.cmake",
         "lib/cmake/NerfVins/NerfVinsTargets.cmake", "lib/cmake/NerfVins/NerfVinsProtoTargets.cmake",
+        "lib/cmake/NerfVins/NerfVinsClientTargets.cmake",
         "lib/cmake/NerfVins/NerfVinsPluginHelpers.cmake",
         "share/nerfvins/proto/nerfvins/v1/localization.proto", "share/nerfvins/config/server.yaml",
         "share/nerfvins/config/estimator/ar_table.yaml",
@@ -143,6 +151,34 @@ TEST(InstallTree, HoldsToolsPluginsSdkPackageProtoAndPresets) {
   // Test-only plugins (plugins/testing) are never installed.
   EXPECT_FALSE(fs::exists(p + "/lib/nerfvins/plugins/libnerfvins_renderer_stub.so"));
   EXPECT_FALSE(fs::exists(p + "/lib/nerfvins/plugins/libnerfvins_descriptor_testgrid.so"));
+}
+
+TEST(InstallTree, InstalledHeadersIncludeOnlyInstalledHeaders) {
+  // Every quoted include of an installed header (the generated API aside) names a header
+  // of the prefix: nothing from server/, tools/ or the build tree leaks into the public API.
+  const std::string inc = Prefix() + "/include";
+  ASSERT_FALSE(Prefix().empty());
+  int headers = 0;
+  for (const auto& e : fs::recursive_directory_iterator(inc + "/nerfvins")) {
+    if (!e.is_regular_file()) continue;
+    const std::string rel = fs::relative(e.path(), inc).string();
+    if (rel.rfind("nerfvins/generated/", 0) == 0) continue;
+    ++headers;
+    std::ifstream in(e.path());
+    std::string line;
+    for (int n = 1; std::getline(in, line); ++n) {
+      const size_t at = line.find("#include \"");
+      if (at == std::string::npos) continue;
+      const size_t begin = at + 10, end = line.find('"', begin);
+      ASSERT_NE(end, std::string::npos) << rel << ":" << n << ": " << line;
+      const std::string target = line.substr(begin, end - begin);
+      const bool installed = fs::is_regular_file(inc + "/" + target) ||
+                             fs::is_regular_file(inc + "/nerfvins/generated/" + target);
+      EXPECT_TRUE(installed) << rel << ":" << n << " includes \"" << target
+                             << "\", which is not installed";
+    }
+  }
+  EXPECT_GE(headers, 8);  // plugin_abi.h, plugin_helpers.hpp, sdk/*.h, client.h, client_proto.h
 }
 
 TEST(InstallTree, InstalledToolsFindTheInstalledPlugins) {
@@ -208,26 +244,41 @@ class ChildProcess {
   pid_t pid_ = -1;
 };
 
-TEST(InstallTree, ExampleClientQueriesTheInstalledServer) {
+/// The installed server with the installed server.yaml on a free loopback port;
+/// its port is empty (and a test failure) when it did not come up.
+struct InstalledServer {
+  std::string port;
+  std::unique_ptr<ChildProcess> process;
+};
+
+InstalledServer StartInstalledServer(const std::string& name) {
+  InstalledServer s;
   const std::string p = Prefix();
-  ASSERT_FALSE(p.empty());
+  const std::string port_file = testkit::MakeTempDir(name) + "/port";
+  s.process = std::make_unique<ChildProcess>(std::vector<std::string>{
+      p + "/bin/nerfvins-server", "--config", p + "/share/nerfvins/config/server.yaml", "--listen",
+      "127.0.0.1:0", "--port-file", port_file, "--log-level", "warn"});
+  if (s.process->pid() <= 0) {
+    ADD_FAILURE() << "cannot start " << p << "/bin/nerfvins-server";
+    return s;
+  }
+  for (int i = 0; i < 300 && s.port.empty(); ++i) {  // up to 30 s on a loaded machine
+    std::ifstream in(port_file);
+    if (!(in >> s.port)) s.port.clear();
+    if (s.port.empty()) ::usleep(100 * 1000);
+  }
+  if (s.port.empty()) ADD_FAILURE() << "the installed server wrote no port file " << port_file;
+  return s;
+}
+
+TEST(InstallTree, ExampleClientQueriesTheInstalledServer) {
+  ASSERT_FALSE(Prefix().empty());
   const std::string client = WorkDir() + "/client-build/nerfvins-example-status";
   ASSERT_TRUE(fs::is_regular_file(client)) << client;
-  const std::string dir = testkit::MakeTempDir("install_server");
-  const std::string port_file = dir + "/port";
-  ChildProcess server({p + "/bin/nerfvins-server", "--config",
-                       p + "/share/nerfvins/config/server.yaml", "--listen", "127.0.0.1:0",
-                       "--port-file", port_file, "--log-level", "warn"});
-  ASSERT_GT(server.pid(), 0) << "cannot start " << p << "/bin/nerfvins-server";
-  std::string port;
-  for (int i = 0; i < 300 && port.empty(); ++i) {  // up to 30 s on a loaded machine
-    std::ifstream in(port_file);
-    if (!(in >> port)) port.clear();
-    if (port.empty()) ::usleep(100 * 1000);
-  }
-  ASSERT_FALSE(port.empty()) << "the installed server wrote no port file " << port_file;
+  InstalledServer server = StartInstalledServer("install_server");
+  ASSERT_FALSE(server.port.empty());
 
-  const CommandResult r = RunCommand("'" + client + "' --timeout 20 127.0.0.1:" + port);
+  const CommandResult r = RunCommand("'" + client + "' --timeout 20 127.0.0.1:" + server.port);
   EXPECT_EQ(r.exit_code, 0) << r.output;
   EXPECT_TRUE(Contains(r.output, "sessions 0/16")) << r.output;
   // The server's plugin host lists the installed plugins, the example's included.
@@ -240,15 +291,49 @@ TEST(InstallTree, ExampleClientQueriesTheInstalledServer) {
       << r.output;
   EXPECT_TRUE(Contains(r.output, "renderer mesh ")) << r.output;
   EXPECT_TRUE(Contains(r.output, "0 maps:")) << r.output;
-  EXPECT_EQ(server.Stop(), 0) << "the server did not shut down cleanly on SIGTERM";
+  EXPECT_EQ(server.process->Stop(), 0) << "the server did not shut down cleanly on SIGTERM";
 
   // Bad arguments and an unreachable server are reported, not crashed on.
   const CommandResult usage = RunCommand("'" + client + "'");
   EXPECT_EQ(usage.exit_code, 2) << usage.output;
   EXPECT_TRUE(Contains(usage.output, "HOST:PORT is required")) << usage.output;
-  const CommandResult down = RunCommand("'" + client + "' --timeout 1 127.0.0.1:" + port);
+  const CommandResult down = RunCommand("'" + client + "' --timeout 1 127.0.0.1:" + server.port);
   EXPECT_EQ(down.exit_code, 1) << down.output;
-  EXPECT_TRUE(Contains(down.output, "GetStatus failed")) << down.output;
+  EXPECT_TRUE(Contains(down.output, "Connect failed: UNAVAILABLE")) << down.output;
+}
+
+TEST(InstallTree, ExampleClientStreamsASessionToTheInstalledServer) {
+  ASSERT_FALSE(Prefix().empty());
+  const std::string client = WorkDir() + "/client-build/nerfvins-example-stream";
+  ASSERT_TRUE(fs::is_regular_file(client)) << client;
+  const CommandResult help = RunCommand("'" + client + "' --help");
+  EXPECT_EQ(help.exit_code, 0) << help.output;
+  EXPECT_TRUE(Contains(help.output, "usage: nerfvins-example-stream")) << help.output;
+  const CommandResult bad = RunCommand("'" + client + "' --seconds -1 127.0.0.1:1");
+  EXPECT_EQ(bad.exit_code, 2) << bad.output;
+  EXPECT_TRUE(Contains(bad.output, "--seconds must be a number in (0, 60]")) << bad.output;
+
+  InstalledServer server = StartInstalledServer("install_server_stream");
+  ASSERT_FALSE(server.port.empty());
+  // 2 s at 10 Hz, lossless: 19 frames (the last one needs an IMU sample after it), and a
+  // pose for each, tracking from the given initial state, with the device kept at rest.
+  const CommandResult r =
+      RunCommand("'" + client + "' --timeout 20 --seconds 2 127.0.0.1:" + server.port);
+  EXPECT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_TRUE(Contains(r.output, "(preset ar_table, server ")) << r.output;
+  EXPECT_TRUE(Contains(r.output, "19 frames sent, 19 poses received (19 tracking)")) << r.output;
+  EXPECT_TRUE(Contains(r.output, "session ended (done): 19 frames processed, 0 dropped"))
+      << r.output;
+  // The last pose: at rest 1.2 m up (within 5 cm; the prior's and the ZUPT's noise).
+  const size_t at = r.output.find("last pose at (");
+  ASSERT_NE(at, std::string::npos) << r.output;
+  double x = NAN, y = NAN, z = NAN;
+  ASSERT_EQ(std::sscanf(r.output.c_str() + at, "last pose at (%lf, %lf, %lf)", &x, &y, &z), 3)
+      << r.output;
+  EXPECT_NEAR(x, 0.0, 0.05) << r.output;
+  EXPECT_NEAR(y, 0.0, 0.05) << r.output;
+  EXPECT_NEAR(z, 1.2, 0.05) << r.output;
+  EXPECT_EQ(server.process->Stop(), 0) << "the server did not shut down cleanly on SIGTERM";
 }
 
 // ---------------------------------------------------------------------------

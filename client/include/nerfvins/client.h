@@ -1,15 +1,22 @@
 // NeRF-VINS client library: what an AR app links to stream IMU and camera
 // frames to a nerfvins-server and receive poses. No gRPC or protobuf types in
 // this header (see nerfvins/client_proto.h for the raw-proto entry points).
+// Installed with the package: find_package(NerfVins COMPONENTS client) gives
+// NerfVins::client (examples/client_minimal builds against it).
 //
 //   ConnectOptions co;  co.address = "host:50051";  co.token = "...";
 //   auto client = nerfvins::client::Client::Connect(co);
 //   SessionOptions so;  so.camera = calib;  so.imu_noise = noise;
-//   SessionCallbacks cb;  cb.on_pose = [](const PoseUpdate& p) { ... };  // a reader thread calls
-//   it auto session = (*client)->OpenSession(so, cb);     // waits for the SessionInfo
+//   SessionCallbacks cb;  cb.on_pose = [](const PoseUpdate& p) { ... };  // on a reader thread
+//   auto session = (*client)->OpenSession(so, cb);     // waits for the SessionInfo
 //   session->PushImu(sample);                          // any thread; batched
 //   session->PushImage(t_ns, pixels, w, h, 1, FrameEncoding::kJpeg);
 //   Status final = session->Close();                    // SessionEnd, waits for the end
+//
+// The data types are the SDK's (installed with the package): ImuSample,
+// ImuNoise and CameraCalibration (nerfvins/sdk/sensor_types.h), Camera
+// (nerfvins/sdk/camera.h), SE3d / Sim3d (nerfvins/sdk/lie.h), Status /
+// Result (nerfvins/sdk/status.h); the server uses the same definitions.
 //
 // Conventions are the API's (proto/nerfvins/v1/localization.proto): T_a_b
 // poses (p_a = T_a_b p_b), int64 ns stamps, camera stamps in the camera clock
@@ -38,8 +45,8 @@
 #include <vector>
 
 #include "nerfvins/sdk/lie.h"
+#include "nerfvins/sdk/sensor_types.h"
 #include "nerfvins/sdk/status.h"
-#include "server/sensor/types.h"
 
 namespace nerfvins::client {
 
@@ -240,6 +247,9 @@ struct PluginDescription {
   std::string kind;  ///< "renderer" | "descriptor"
   std::string version;
   std::string description;
+  unsigned abi_major = 0;  ///< the plugin ABI it was built against (nerfvins/plugin_abi.h)
+  unsigned abi_minor = 0;
+  std::string path;  ///< the library file on the server
 };
 
 class Client {
