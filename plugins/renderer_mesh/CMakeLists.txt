@@ -4,7 +4,7 @@
 # plugin and the unit tests share it; the plugin exports only its entry point
 # (--exclude-libs keeps the symbols of the static libraries it links hidden).
 add_library(nerfvins_renderer_mesh_core STATIC
-  mesh_options.cc obj_loader.cc rasterizer.cc scene.cc texture.cc thread_pool.cc)
+  lighting.cc mesh_options.cc obj_loader.cc rasterizer.cc scene.cc texture.cc thread_pool.cc)
 set_target_properties(nerfvins_renderer_mesh_core PROPERTIES
   CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
 target_include_directories(nerfvins_renderer_mesh_core PUBLIC ${PROJECT_SOURCE_DIR})
@@ -23,7 +23,7 @@ target_link_libraries(nerfvins_renderer_mesh_testscene
   PUBLIC NerfVins::sdk opencv_core PRIVATE opencv_imgcodecs)
 
 nerfvins_add_test(renderer_mesh_unit_test
-  SOURCES obj_loader_test.cc scene_test.cc rasterizer_test.cc
+  SOURCES obj_loader_test.cc scene_test.cc rasterizer_test.cc lighting_test.cc
   DEPS nerfvins_renderer_mesh_core nerfvins_renderer_mesh_testscene opencv_imgcodecs)
 
 nerfvins_add_test(renderer_mesh_test

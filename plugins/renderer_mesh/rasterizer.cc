@@ -128,7 +128,21 @@ struct Rasterizer::SetupTri {
   float tex_w, tex_h;        // level-0 texture size (1 for flat colours)
   const Material* material;
   float shade;
+  // Lights model only: the unit normal facing the camera, world and camera frame.
+  float nw[3];
+  float nc[3];
 };
+
+namespace {
+/// A light of the lights model in the camera frame of one render.
+struct CamLight {
+  bool directional;
+  float v[3];  // directional: direction to the light; point: position
+  float color[3];
+  float min_d2;
+  const ShadowMap* shadow;
+};
+}  // namespace
 
 namespace {
 /// Indices [lo, hi] of the cells whose ranges may overlap [a, b], from the
@@ -296,6 +310,26 @@ Status Rasterizer::Render(const Scene& scene, const SE3d& T_world_cam, const Cam
     for (int i = c * 4096; i < end; ++i) cam_vertices_[i] = R_cw * scene.vertices[i] + p_cw;
   });
 
+  // Lights model: the lights in the camera frame.
+  const bool lit = scene.shading == ShadingModel::kLights;
+  std::vector<CamLight> cam_lights;
+  const Vec3 cam_centre = T_world_cam.p();
+  const Mat3 R_wc = T_world_cam.R();
+  if (lit) {
+    for (size_t i = 0; i < scene.lights.size(); ++i) {
+      const Light& L = scene.lights[i];
+      CamLight c{};
+      c.directional = L.type == Light::Type::kDirectional;
+      const Vec3 v =
+          c.directional ? Vec3(R_cw * L.direction_to_light) : Vec3(R_cw * L.position + p_cw);
+      for (int a = 0; a < 3; ++a) c.v[a] = static_cast<float>(v[a]);
+      for (int a = 0; a < 3; ++a) c.color[a] = L.color_rgb[a];
+      c.min_d2 = static_cast<float>(L.min_distance_m * L.min_distance_m);
+      c.shadow = i < scene.shadow_maps.size() ? scene.shadow_maps[i].get() : nullptr;
+      cam_lights.push_back(c);
+    }
+  }
+
   // 2. Setup, near clipping, culling and binning (per-thread bins).
   setup_.resize(static_cast<size_t>(ntris) * 2);
   if (static_cast<int>(bins_.size()) != nthreads) bins_.assign(nthreads, {});
@@ -374,6 +408,15 @@ Status Rasterizer::Render(const Scene& scene, const SE3d& T_world_cam, const Cam
         s.tex_w = s.material->texture ? static_cast<float>(s.material->texture->width()) : 1.0f;
         s.tex_h = s.material->texture ? static_cast<float>(s.material->texture->height()) : 1.0f;
         s.shade = tri.shade;
+        if (lit) {
+          Vec3 nw(tri.normal[0], tri.normal[1], tri.normal[2]);
+          if (nw.dot(cam_centre - scene.vertices[tri.v[0]]) < 0.0) nw = -nw;
+          const Vec3 nc = R_cw * nw;
+          for (int a = 0; a < 3; ++a) {
+            s.nw[a] = static_cast<float>(nw[a]);
+            s.nc[a] = static_cast<float>(nc[a]);
+          }
+        }
         ++setup_count_[thread];
 
         // Candidate tile columns / rows, then the exact tile tests.
@@ -410,6 +453,7 @@ Status Rasterizer::Render(const Scene& scene, const SE3d& T_world_cam, const Cam
   out->depth.resize(static_cast<size_t>(out->width) * out->height);
   const float bias = settings.lod_bias;
   const TextureFilter filter = settings.filter;
+  const SrgbTables& srgb = GetSrgbTables();
   std::vector<int64_t> entries(nthreads, 0);
 
   pool.ParallelFor(ntiles, [&](int tile, int thread) {
@@ -600,6 +644,35 @@ Status Rasterizer::Render(const Scene& scene, const SE3d& T_world_cam, const Cam
         } else {
           rgba[0] = mat.color_rgb[0], rgba[1] = mat.color_rgb[1], rgba[2] = mat.color_rgb[2];
           rgba[3] = 0.0f;
+        }
+        if (lit) {
+          // Lights model (lighting.h): per-pixel irradiance in linear light.
+          const float z = depth4[k];
+          const float pc[3] = {z * mx[p], z * my[p], z};
+          float pw[3];
+          for (int r = 0; r < 3; ++r)
+            pw[r] = static_cast<float>(R_wc(r, 0) * pc[0] + R_wc(r, 1) * pc[1] +
+                                       R_wc(r, 2) * pc[2] + cam_centre[r]);
+          float E[3] = {scene.ambient_rgb[0], scene.ambient_rgb[1], scene.ambient_rgb[2]};
+          for (const CamLight& L : cam_lights) {
+            float l[3], att = 1.0f;
+            if (L.directional) {
+              l[0] = L.v[0], l[1] = L.v[1], l[2] = L.v[2];
+            } else {
+              const float d[3] = {L.v[0] - pc[0], L.v[1] - pc[1], L.v[2] - pc[2]};
+              const float d2 = d[0] * d[0] + d[1] * d[1] + d[2] * d[2];
+              const float inv = 1.0f / std::sqrt(std::max(d2, 1e-12f));
+              l[0] = d[0] * inv, l[1] = d[1] * inv, l[2] = d[2] * inv;
+              att = 1.0f / std::max(d2, L.min_d2);
+            }
+            const float ndl = s.nc[0] * l[0] + s.nc[1] * l[1] + s.nc[2] * l[2];
+            if (!(ndl > 0.0f)) continue;
+            const float vis = L.shadow ? L.shadow->Visibility(pw, s.nw) : 1.0f;
+            const float f = ndl * att * vis;
+            E[0] += L.color[0] * f, E[1] += L.color[1] * f, E[2] += L.color[2] * f;
+          }
+          for (int c = 0; c < 3; ++c) px[c] = srgb.Encode(srgb.Decode(rgba[c]) * E[c]);
+          continue;
         }
 #if defined(__SSE2__)
         // Scale, round to nearest, saturate to [0, 255], write 3 bytes.

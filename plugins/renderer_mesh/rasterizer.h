@@ -20,8 +20,10 @@
 // Texture coordinates are interpolated with lambda_i; their screen
 // derivatives follow from d lambda_i / d(x, y) = (c_i,xy - lambda_i n_xy) /
 // (n . d) and the cached Jacobian d(x, y) / d(u, v) of the undistortion, and
-// give the mip level (texture.h). Shading is the per-triangle Lambert factor of
-// the scene (SCENE_FORMAT.md).
+// give the mip level (texture.h). Shading (SCENE_FORMAT.md) is the scene's
+// per-triangle Lambert factor (lighting.model: flat), or per pixel from the
+// scene's lights with shadow maps in linear light (lighting.model: lights,
+// lighting.h): the pixel's surface point is z (x, y, 1) in the camera frame.
 //
 // Parallel pipeline (ThreadPool): transform vertices; set up + clip + bin
 // triangles into 8x8-pixel tiles (a triangle goes to a tile when its

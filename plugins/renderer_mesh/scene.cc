@@ -66,6 +66,33 @@ class Reader {
     return a;
   }
 
+  Result<bool> Bool(const YAML::Node& n, const std::string& path) const {
+    bool v = false;
+    if (!n.IsScalar() || !YAML::convert<bool>::decode(n, v))
+      return Error(path, "must be true or false");
+    return v;
+  }
+
+  Result<int> Int(const YAML::Node& n, const std::string& path, int lo, int hi) const {
+    int v = 0;
+    if (!n.IsScalar() || !YAML::convert<int>::decode(n, v) || v < lo || v > hi)
+      return Error(
+          path, "must be an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
+    return v;
+  }
+
+  /// A linear RGB intensity: three numbers in [0, 1000].
+  Result<std::array<float, 3>> LinearRgb(const YAML::Node& n, const std::string& path) const {
+    NV_ASSIGN_OR_RETURN(const auto a, Vector<3>(n, path));
+    std::array<float, 3> out{};
+    for (int i = 0; i < 3; ++i) {
+      if (a[i] < 0 || a[i] > 1000)
+        return Error(path + "[" + std::to_string(i) + "]", "must be in [0, 1000] (linear units)");
+      out[i] = static_cast<float>(a[i]);
+    }
+    return out;
+  }
+
   Result<std::array<float, 3>> Rgb(const YAML::Node& n, const std::string& path) const {
     NV_ASSIGN_OR_RETURN(const auto a, Vector<3>(n, path));
     std::array<float, 3> out{};
@@ -111,6 +138,120 @@ Result<std::string> SceneFile(const Reader& r, const fs::path& dir, const YAML::
   return p.string();
 }
 
+/// The `lighting` section (SCENE_FORMAT.md): the flat model's ambient,
+/// diffuse and direction_to_light, or the lights model's ambient_rgb and lights.
+Status ReadLighting(const Reader& r, const YAML::Node& light, Scene* scene) {
+  if (!light.IsMap()) return r.Error("lighting", "must be a mapping");
+  std::string model = "flat";
+  if (light["model"]) {
+    NV_ASSIGN_OR_RETURN(model, r.String(light["model"], "lighting.model"));
+  }
+  if (model == "flat") {
+    NV_RETURN_IF_ERROR(
+        r.CheckKeys(light, "lighting", {"model", "ambient", "diffuse", "direction_to_light"}));
+    scene->shading = ShadingModel::kFlat;
+    if (light["ambient"]) {
+      NV_ASSIGN_OR_RETURN(scene->ambient, r.Double(light["ambient"], "lighting.ambient"));
+      if (scene->ambient < 0 || scene->ambient > 1)
+        return r.Error("lighting.ambient", "must be in [0, 1]");
+    }
+    if (light["diffuse"]) {
+      NV_ASSIGN_OR_RETURN(scene->diffuse, r.Double(light["diffuse"], "lighting.diffuse"));
+      if (scene->diffuse < 0 || scene->diffuse > 1)
+        return r.Error("lighting.diffuse", "must be in [0, 1]");
+    }
+    if (light["direction_to_light"]) {
+      NV_ASSIGN_OR_RETURN(const auto d,
+                          r.Vector<3>(light["direction_to_light"], "lighting.direction_to_light"));
+      const Vec3 v(d[0], d[1], d[2]);
+      if (!(v.norm() > 1e-12)) return r.Error("lighting.direction_to_light", "must be non-zero");
+      scene->direction_to_light = v.normalized();
+    }
+    return Status::Ok();
+  }
+  if (model != "lights")
+    return r.Error("lighting.model", "must be 'flat' or 'lights', got '" + model + "'");
+  NV_RETURN_IF_ERROR(r.CheckKeys(light, "lighting", {"model", "ambient_rgb", "lights"}));
+  scene->shading = ShadingModel::kLights;
+  if (light["ambient_rgb"]) {
+    NV_ASSIGN_OR_RETURN(scene->ambient_rgb,
+                        r.LinearRgb(light["ambient_rgb"], "lighting.ambient_rgb"));
+  }
+  const YAML::Node lights = light["lights"];
+  if (!lights) return Status::Ok();
+  if (!lights.IsSequence()) return r.Error("lighting.lights", "must be a list of lights");
+  if (lights.size() > 16) return r.Error("lighting.lights", "at most 16 lights");
+  for (size_t i = 0; i < lights.size(); ++i) {
+    const std::string lp = "lighting.lights[" + std::to_string(i) + "]";
+    const YAML::Node n = lights[i];
+    NV_RETURN_IF_ERROR(
+        r.CheckKeys(n, lp,
+                    {"type", "direction_to_light", "position", "color_rgb", "min_distance_m",
+                     "shadows", "shadow_map_size", "shadow_softness_texels"}));
+    Light L;
+    if (!n["type"]) return r.Error(lp + ".type", "missing (directional or point)");
+    NV_ASSIGN_OR_RETURN(const std::string type, r.String(n["type"], lp + ".type"));
+    if (type == "directional") {
+      L.type = Light::Type::kDirectional;
+      if (!n["direction_to_light"]) return r.Error(lp + ".direction_to_light", "missing");
+      if (n["position"] || n["min_distance_m"])
+        return r.Error(lp, "a directional light has no position / min_distance_m");
+      NV_ASSIGN_OR_RETURN(const auto d,
+                          r.Vector<3>(n["direction_to_light"], lp + ".direction_to_light"));
+      const Vec3 v(d[0], d[1], d[2]);
+      if (!(v.norm() > 1e-12)) return r.Error(lp + ".direction_to_light", "must be non-zero");
+      L.direction_to_light = v.normalized();
+    } else if (type == "point") {
+      L.type = Light::Type::kPoint;
+      if (!n["position"]) return r.Error(lp + ".position", "missing");
+      if (n["direction_to_light"]) return r.Error(lp, "a point light has no direction_to_light");
+      NV_ASSIGN_OR_RETURN(const auto p, r.Vector<3>(n["position"], lp + ".position"));
+      L.position = Vec3(p[0], p[1], p[2]);
+      if (n["min_distance_m"]) {
+        NV_ASSIGN_OR_RETURN(L.min_distance_m,
+                            r.Double(n["min_distance_m"], lp + ".min_distance_m"));
+        if (!(L.min_distance_m >= 0.01 && L.min_distance_m <= 100))
+          return r.Error(lp + ".min_distance_m", "must be in [0.01, 100] metres");
+      }
+    } else {
+      return r.Error(lp + ".type", "must be 'directional' or 'point', got '" + type + "'");
+    }
+    if (n["color_rgb"]) {
+      NV_ASSIGN_OR_RETURN(L.color_rgb, r.LinearRgb(n["color_rgb"], lp + ".color_rgb"));
+    }
+    if (n["shadows"]) {
+      NV_ASSIGN_OR_RETURN(L.shadows, r.Bool(n["shadows"], lp + ".shadows"));
+    }
+    if (n["shadow_map_size"]) {
+      NV_ASSIGN_OR_RETURN(L.shadow_map_size,
+                          r.Int(n["shadow_map_size"], lp + ".shadow_map_size", 64, 8192));
+    }
+    if (n["shadow_softness_texels"]) {
+      NV_ASSIGN_OR_RETURN(L.softness_texels,
+                          r.Double(n["shadow_softness_texels"], lp + ".shadow_softness_texels"));
+      if (!(L.softness_texels >= 0 && L.softness_texels <= 16))
+        return r.Error(lp + ".shadow_softness_texels", "must be in [0, 16]");
+    }
+    scene->lights.push_back(L);
+  }
+  return Status::Ok();
+}
+
+/// Builds the shadow map of every light that casts shadows (lights model).
+void BuildShadowMaps(Scene* scene) {
+  scene->shadow_maps.assign(scene->lights.size(), nullptr);
+  if (scene->shading != ShadingModel::kLights || scene->vertices.empty()) return;
+  std::vector<std::array<int, 3>> casters;
+  for (const Scene::Triangle& t : scene->triangles)
+    if (scene->materials[t.material].casts_shadows) casters.push_back(t.v);
+  Vec3 lo = Vec3::Constant(1e300), hi = Vec3::Constant(-1e300);
+  for (const Vec3& v : scene->vertices) lo = lo.cwiseMin(v), hi = hi.cwiseMax(v);
+  for (size_t i = 0; i < scene->lights.size(); ++i) {
+    if (!scene->lights[i].shadows) continue;
+    scene->shadow_maps[i] = ShadowMap::Build(scene->lights[i], scene->vertices, casters, lo, hi);
+  }
+}
+
 }  // namespace
 
 Result<std::shared_ptr<const Scene>> LoadScene(const std::string& scene_dir) {
@@ -150,25 +291,7 @@ Result<std::shared_ptr<const Scene>> LoadScene(const std::string& scene_dir) {
         scene->background_rgb[i] = static_cast<uint8_t>(std::lround(bg[i]));
     }
     if (const YAML::Node light = root["lighting"]) {
-      NV_RETURN_IF_ERROR(
-          r.CheckKeys(light, "lighting", {"ambient", "diffuse", "direction_to_light"}));
-      if (light["ambient"]) {
-        NV_ASSIGN_OR_RETURN(scene->ambient, r.Double(light["ambient"], "lighting.ambient"));
-        if (scene->ambient < 0 || scene->ambient > 1)
-          return r.Error("lighting.ambient", "must be in [0, 1]");
-      }
-      if (light["diffuse"]) {
-        NV_ASSIGN_OR_RETURN(scene->diffuse, r.Double(light["diffuse"], "lighting.diffuse"));
-        if (scene->diffuse < 0 || scene->diffuse > 1)
-          return r.Error("lighting.diffuse", "must be in [0, 1]");
-      }
-      if (light["direction_to_light"]) {
-        NV_ASSIGN_OR_RETURN(
-            const auto d, r.Vector<3>(light["direction_to_light"], "lighting.direction_to_light"));
-        const Vec3 v(d[0], d[1], d[2]);
-        if (!(v.norm() > 1e-12)) return r.Error("lighting.direction_to_light", "must be non-zero");
-        scene->direction_to_light = v.normalized();
-      }
+      NV_RETURN_IF_ERROR(ReadLighting(r, light, scene.get()));
     }
     const YAML::Node meshes = root["meshes"];
     if (!meshes) return r.Error("meshes", "missing (a list of meshes)");
@@ -179,8 +302,9 @@ Result<std::shared_ptr<const Scene>> LoadScene(const std::string& scene_dir) {
     for (size_t i = 0; i < meshes.size(); ++i) {
       const std::string mp = "meshes[" + std::to_string(i) + "]";
       const YAML::Node m = meshes[i];
-      NV_RETURN_IF_ERROR(r.CheckKeys(
-          m, mp, {"name", "obj", "texture", "texture_wrap", "color_rgb", "T_world_mesh"}));
+      NV_RETURN_IF_ERROR(r.CheckKeys(m, mp,
+                                     {"name", "obj", "texture", "texture_wrap", "color_rgb",
+                                      "T_world_mesh", "casts_shadows"}));
       Material mat;
       mat.mesh_name = mp;
       if (m["name"]) {
@@ -210,6 +334,11 @@ Result<std::shared_ptr<const Scene>> LoadScene(const std::string& scene_dir) {
         Result<TextureWrap> wrap = ParseTextureWrap(w);
         if (!wrap.ok()) return r.Error(mp + ".texture_wrap", wrap.status().message());
         mat.wrap = *wrap;
+      }
+      if (m["casts_shadows"]) {
+        if (scene->shading != ShadingModel::kLights)
+          return r.Error(mp + ".casts_shadows", "only applies to lighting.model: lights");
+        NV_ASSIGN_OR_RETURN(mat.casts_shadows, r.Bool(m["casts_shadows"], mp + ".casts_shadows"));
       }
       SE3d T_world_mesh;
       if (m["T_world_mesh"]) {
@@ -254,11 +383,13 @@ Result<std::shared_ptr<const Scene>> LoadScene(const std::string& scene_dir) {
         tri.material = material;
         tri.shade = static_cast<float>(
             scene->ambient + scene->diffuse * std::abs(n.dot(scene->direction_to_light)) / len);
+        for (int a = 0; a < 3; ++a) tri.normal[a] = static_cast<float>(n[a] / len);
         scene->triangles.push_back(tri);
       }
       scene->materials.push_back(std::move(mat));
     }
     scene->num_textures = static_cast<int>(textures.size());
+    BuildShadowMaps(scene.get());
   } catch (const YAML::Exception& e) {
     return InvalidArgumentError(yaml_path.string() + ": " + e.what());
   }
