@@ -576,6 +576,65 @@ Result<SceneVariant> ParseSceneVariant(const std::string& name) {
       "scene variant must be one of default | whiteboard | table_moved, got '" + name + "'");
 }
 
+const char* SceneLightingName(SceneLighting lighting) {
+  switch (lighting) {
+    case SceneLighting::kFlat:
+      return "flat";
+    case SceneLighting::kDay:
+      return "day";
+    case SceneLighting::kEvening:
+      return "evening";
+    case SceneLighting::kLamp:
+      return "lamp";
+  }
+  return "unknown";
+}
+
+Result<SceneLighting> ParseSceneLighting(const std::string& name) {
+  if (name == "flat") return SceneLighting::kFlat;
+  if (name == "day") return SceneLighting::kDay;
+  if (name == "evening") return SceneLighting::kEvening;
+  if (name == "lamp") return SceneLighting::kLamp;
+  return InvalidArgumentError("lighting must be one of flat | day | evening | lamp, got '" + name +
+                              "'");
+}
+
+void ApplySceneLighting(SceneLighting lighting, Scene* scene) {
+  scene->lighting = lighting;
+  scene->lights.clear();
+  SceneLight L;
+  switch (lighting) {
+    case SceneLighting::kFlat:
+      scene->ambient_rgb = {0.0, 0.0, 0.0};
+      return;
+    case SceneLighting::kDay:
+      scene->ambient_rgb = {0.40, 0.42, 0.46};
+      L.directional = true;
+      L.direction_to_light = Vec3(0.45, -0.55, 0.70).normalized();
+      L.color_rgb = {0.80, 0.77, 0.70};
+      L.shadow_map_size = 2048;  // 5 mm texels over the room: the sun's penumbra
+      L.shadow_softness_texels = 0.0;
+      break;
+    case SceneLighting::kEvening:
+      scene->ambient_rgb = {0.075, 0.060, 0.048};
+      L.directional = true;
+      L.direction_to_light = Vec3(-0.75, 0.45, 0.35).normalized();
+      L.color_rgb = {0.60, 0.36, 0.16};
+      L.shadow_map_size = 2048;
+      L.shadow_softness_texels = 0.0;
+      break;
+    case SceneLighting::kLamp:
+      scene->ambient_rgb = {0.015, 0.014, 0.012};
+      L.directional = false;
+      L.position = Vec3(0.55, -0.65, 2.25);
+      L.color_rgb = {2.6, 2.25, 1.75};
+      L.shadow_map_size = 1024;
+      L.shadow_softness_texels = 0.0;
+      break;
+  }
+  scene->lights.push_back(L);
+}
+
 Aabb ArTableRoom() {
   Aabb b;
   b.min = Vec3(-kRoomHalf, -kRoomHalf, 0.0);
@@ -619,15 +678,18 @@ Scene BuildArTableScene(SceneVariant variant) {
   {
     SceneMesh floor = MakeMesh("floor", FloorTexture());
     AddQuad(&floor, Vec3(0, 0, 0), Vec3::UnitX(), Vec3::UnitY(), R, R, 0, 0, 1, 1, 14, 14);
+    floor.casts_shadows = false;
     scene.meshes.push_back(std::move(floor));
     SceneMesh ceiling = MakeMesh("ceiling", CeilingTexture());
     AddQuad(&ceiling, Vec3(0, 0, H), -Vec3::UnitX(), Vec3::UnitY(), R, R, 0, 0, 1, 1, 14, 14);
+    ceiling.casts_shadows = false;
     scene.meshes.push_back(std::move(ceiling));
     for (int wall = 0; wall < 4; ++wall) {
       Vec3 c, n, right;
       WallFrame(wall, &c, &n, &right);
       SceneMesh m = MakeMesh("wall_" + std::to_string(wall), WallTexture(wall));
       AddQuad(&m, c, right, Vec3::UnitZ(), R, H / 2, 0, 0, 1, 1, 14, 6);
+      m.casts_shadows = false;
       scene.meshes.push_back(std::move(m));
     }
   }
@@ -647,6 +709,7 @@ Scene BuildArTableScene(SceneVariant variant) {
       const Vec3 centre = Vec3(c.x(), c.y(), 0.0) + 0.005 * n + ps.s * right + Vec3(0, 0, ps.z);
       SceneMesh m = MakeMesh("poster_" + std::to_string(index), PosterTexture(index, ps.w, ps.h));
       AddQuad(&m, centre, right, Vec3::UnitZ(), ps.w / 2, ps.h / 2, 0, 0, 1, 1);
+      m.casts_shadows = false;  // a print on the wall
       scene.meshes.push_back(std::move(m));
       ++index;
     }
@@ -660,6 +723,7 @@ Scene BuildArTableScene(SceneVariant variant) {
     const Vec3 right = s.up.cross(s.normal);
     const double half = 0.75 * s.size;  // the checker is the middle 2/3 of the quad
     AddQuad(&m, s.p, right, s.up, half, half, 0, 0, 1, 1);
+    m.casts_shadows = false;  // a print on a surface
     if (s.on_table)
       table_group.push_back(std::move(m));
     else
@@ -786,12 +850,40 @@ Status WriteScene(const Scene& scene, const std::string& dir) {
   yaml << "background_rgb: [" << scene.background_rgb[0] << ", " << scene.background_rgb[1] << ", "
        << scene.background_rgb[2] << "]\n";
   char buf[256];
-  const Vec3 l = scene.direction_to_light.normalized();
-  std::snprintf(buf, sizeof(buf),
-                "lighting:\n  ambient: %.4f\n  diffuse: %.4f\n  direction_to_light: [%.6f, %.6f, "
-                "%.6f]\n",
-                scene.ambient, scene.diffuse, l.x(), l.y(), l.z());
-  yaml << buf << "meshes:\n";
+  const bool lit = scene.lighting != SceneLighting::kFlat;
+  if (!lit) {
+    const Vec3 l = scene.direction_to_light.normalized();
+    std::snprintf(buf, sizeof(buf),
+                  "lighting:\n  ambient: %.4f\n  diffuse: %.4f\n  direction_to_light: [%.6f, "
+                  "%.6f, %.6f]\n",
+                  scene.ambient, scene.diffuse, l.x(), l.y(), l.z());
+    yaml << buf;
+  } else {
+    yaml << "# lighting preset: " << SceneLightingName(scene.lighting) << "\n";
+    std::snprintf(buf, sizeof(buf),
+                  "lighting:\n  model: lights\n  ambient_rgb: [%.4f, %.4f, %.4f]\n",
+                  scene.ambient_rgb[0], scene.ambient_rgb[1], scene.ambient_rgb[2]);
+    yaml << buf << "  lights:\n";
+    for (const SceneLight& L : scene.lights) {
+      if (L.directional) {
+        const Vec3 d = L.direction_to_light.normalized();
+        std::snprintf(buf, sizeof(buf),
+                      "    - type: directional\n      direction_to_light: [%.6f, %.6f, %.6f]\n",
+                      d.x(), d.y(), d.z());
+      } else {
+        std::snprintf(buf, sizeof(buf), "    - type: point\n      position: [%.6f, %.6f, %.6f]\n",
+                      L.position.x(), L.position.y(), L.position.z());
+      }
+      yaml << buf;
+      std::snprintf(buf, sizeof(buf),
+                    "      color_rgb: [%.4f, %.4f, %.4f]\n      shadows: true\n"
+                    "      shadow_map_size: %d\n      shadow_softness_texels: %.2f\n",
+                    L.color_rgb[0], L.color_rgb[1], L.color_rgb[2], L.shadow_map_size,
+                    L.shadow_softness_texels);
+      yaml << buf;
+    }
+  }
+  yaml << "meshes:\n";
 
   for (const SceneMesh& m : scene.meshes) {
     if (m.vertices.size() != m.uvs.size())
@@ -833,6 +925,7 @@ Status WriteScene(const Scene& scene, const std::string& dir) {
     // the texture's borders never blends in the opposite edge.
     yaml << "  - name: " << m.name << "\n    obj: " << obj_rel << "\n    texture: " << tex_rel
          << "\n    texture_wrap: clamp\n";
+    if (lit && !m.casts_shadows) yaml << "    casts_shadows: false\n";
     if (m.placed) {
       const Quat q = m.T_world_mesh.q();
       const Vec3 p = Round6(m.T_world_mesh.p());
@@ -849,9 +942,10 @@ Status WriteScene(const Scene& scene, const std::string& dir) {
   return Status::Ok();
 }
 
-Status WriteArTableScene(const std::string& dir, SceneVariant variant) {
+Status WriteArTableScene(const std::string& dir, SceneVariant variant, SceneLighting lighting) {
   try {
-    const Scene scene = BuildArTableScene(variant);
+    Scene scene = BuildArTableScene(variant);
+    ApplySceneLighting(lighting, &scene);
     return WriteScene(scene, dir);
   } catch (const cv::Exception& e) {
     return InternalError(std::string("scene: OpenCV error while building the scene: ") + e.what());

@@ -42,6 +42,24 @@ enum class SceneVariant { kDefault = 0, kWhiteboard = 1, kTableMoved = 2 };
 const char* SceneVariantName(SceneVariant variant);
 Result<SceneVariant> ParseSceneVariant(const std::string& name);
 
+/// How the scene is lit (the renderer's shading, SCENE_FORMAT.md):
+///   * kFlat: the per-triangle Lambert factor (ambient 0.5 + diffuse 0.5
+///     |n . l|), no shadows: the clean simulator's world, unchanged;
+///   * kDay: per-pixel shading ("lights" model): daylight through the windows
+///     (a directional sun from (0.45, -0.55, 0.70), soft shadows) and a cool
+///     sky ambient; the mapping run's lighting;
+///   * kEvening: dimmer (about 1/4 of day on the floor) and warmer, a low sun
+///     from the other side (-0.75, 0.45, 0.35) with a warm dim ambient;
+///   * kLamp: one warm point light 1.5 m above the table at (0.55, -0.65,
+///     2.25), hard shadows, almost no ambient.
+/// The room's shell, the posters and the markers cast no shadows (a closed box
+/// would otherwise block the sun); the table and everything on it do.
+enum class SceneLighting { kFlat = 0, kDay = 1, kEvening = 2, kLamp = 3 };
+
+/// "flat" | "day" | "evening" | "lamp".
+const char* SceneLightingName(SceneLighting lighting);
+Result<SceneLighting> ParseSceneLighting(const std::string& name);
+
 /// Centre (x, y) of the orbit that the four AR-table trajectories share, in
 /// world metres. Derived once by OrbitCentreFromTrajectories() over all poses
 /// of /work/shared/data/trajectories/ar_table_0{1..4}.txt with the D455
@@ -98,8 +116,19 @@ struct SceneMesh {
   cv::Mat texture_bgr;                    ///< CV_8UC3 (BGR, as cv::imwrite expects)
   SE3d T_world_mesh;                      ///< placement
   bool placed = false;                    ///< write T_world_mesh to scene.yaml
+  bool casts_shadows = true;              ///< lights model: occludes the lights
   /// World-frame bounding box of the placed vertices.
   Aabb WorldBounds() const;
+};
+
+/// A light of the "lights" shading model (plugins/renderer_mesh/lighting.h).
+struct SceneLight {
+  bool directional = true;
+  Vec3 direction_to_light = Vec3::UnitZ();            ///< directional, world
+  Vec3 position = Vec3::Zero();                       ///< point, world metres
+  std::array<double, 3> color_rgb = {1.0, 1.0, 1.0};  ///< linear irradiance (point: at 1 m)
+  int shadow_map_size = 2048;
+  double shadow_softness_texels = 1.0;
 };
 
 struct Scene {
@@ -109,17 +138,26 @@ struct Scene {
   double diffuse = 0.5;
   Vec3 direction_to_light = Vec3(0.5, -0.6, 0.8);
   std::array<int, 3> background_rgb = {0, 0, 0};
+  /// kFlat writes ambient / diffuse / direction_to_light (model flat); the
+  /// others write `ambient_rgb` and `lights` (model lights).
+  SceneLighting lighting = SceneLighting::kFlat;
+  std::array<double, 3> ambient_rgb = {0.0, 0.0, 0.0};
+  std::vector<SceneLight> lights;
 };
 
-/// Builds the AR-table world in memory (deterministic).
+/// Builds the AR-table world in memory (deterministic), lit flat.
 Scene BuildArTableScene(SceneVariant variant);
+
+/// Sets scene->lighting and the lights of a preset (see SceneLighting).
+void ApplySceneLighting(SceneLighting lighting, Scene* scene);
 
 /// Writes a scene folder: dir/scene.yaml, dir/meshes/<name>.obj,
 /// dir/textures/<name>.png. Creates dir; overwrites existing files.
 Status WriteScene(const Scene& scene, const std::string& dir);
 
-/// BuildArTableScene + WriteScene.
-Status WriteArTableScene(const std::string& dir, SceneVariant variant);
+/// BuildArTableScene + ApplySceneLighting + WriteScene.
+Status WriteArTableScene(const std::string& dir, SceneVariant variant,
+                         SceneLighting lighting = SceneLighting::kFlat);
 
 /// The least-squares point closest to the optical axes of all cameras
 /// T_world_cam = T_world_imu(i) * T_imu_cam over every pose of every

@@ -35,6 +35,8 @@ Status ImuSynthOptions::Validate() const {
     return InvalidArgumentError("imu.initial_bias_gyro must be finite");
   if (!initial_bias_accel.allFinite())
     return InvalidArgumentError("imu.initial_bias_accel must be finite");
+  if (use_sensor_matrices && (!gyro_matrix.allFinite() || !accel_matrix.allFinite()))
+    return InvalidArgumentError("imu.gyro_matrix / accel_matrix must be finite");
   return Status::Ok();
 }
 
@@ -87,8 +89,13 @@ Result<ImuSynthOutput> SynthesizeImu(const SE3Spline& spline, int64_t t_origin_n
     s.t_ns = t_origin_ns + offset_ns;
     const Vec3 ng = normal3();
     const Vec3 na = normal3();
-    s.gyro = st->omega_body + bg + sigma_g * ng;
-    s.accel = st->specific_force_body + ba + sigma_a * na;
+    if (options.use_sensor_matrices) {
+      s.gyro = options.gyro_matrix * st->omega_body + bg + sigma_g * ng;
+      s.accel = options.accel_matrix * st->specific_force_body + ba + sigma_a * na;
+    } else {
+      s.gyro = st->omega_body + bg + sigma_g * ng;
+      s.accel = st->specific_force_body + ba + sigma_a * na;
+    }
     out.imu.push_back(s);
 
     GroundTruthState gt;

@@ -2,8 +2,10 @@
 //
 // Measurement model (the usual one of MSCKF / OpenVINS, Kalibr conventions),
 // at sample k with time t_k:
-//     gyro_k  = omega_body(t_k) + b_g,k + n_g,k
-//     accel_k = R_world_imu(t_k)^T (a_world(t_k) - g) + b_a,k + n_a,k
+//     gyro_k  = M_g omega_body(t_k) + b_g,k + n_g,k
+//     accel_k = M_a R_world_imu(t_k)^T (a_world(t_k) - g) + b_a,k + n_a,k
+// (M_g = M_a = I unless use_sensor_matrices: scale-factor and axis
+// misalignment errors, tools/sim/realism.h)
 // with g = (0, 0, -9.81) m/s^2, omega/a the exact analytic derivatives of the
 // spline. Discrete-time noise from the continuous-time Kalibr densities at the
 // sample rate r = 1/dt (the Kalibr/IMU noise model, "IMU Noise Model" wiki):
@@ -36,6 +38,10 @@ struct ImuSynthOptions {
   Vec3 initial_bias_gyro = Vec3::Zero();   ///< b_g,0, rad/s
   Vec3 initial_bias_accel = Vec3::Zero();  ///< b_a,0, m/s^2
   uint64_t seed = 1;
+  /// Apply gyro_matrix / accel_matrix (M_g, M_a) to the true signals.
+  bool use_sensor_matrices = false;
+  Mat3 gyro_matrix = Mat3::Identity();
+  Mat3 accel_matrix = Mat3::Identity();
 
   Status Validate() const;
 };

@@ -48,16 +48,38 @@ int main(int argc, char** argv) {
       "synthesizes IMU samples from its analytic derivatives (Kalibr noise model) and\n"
       "renders camera frames with the mesh renderer plugin. Same seed => same bytes.\n"
       "Writes DIR/mav0/{imu0,cam0,state_groundtruth_estimate0}, DIR/kalibr_imucam_chain.yaml,\n"
-      "DIR/kalibr_imu_chain.yaml, DIR/scene/ and DIR/sim_summary.yaml."};
+      "DIR/kalibr_imu_chain.yaml, DIR/scene/ and DIR/sim_summary.yaml.\n"
+      "--realism d455|phone adds what makes real data hard (auto-exposure, motion blur,\n"
+      "rolling shutter, sensor noise, vignetting, JPEG; IMU biases, scale, misalignment,\n"
+      "quantization, jitter; a perturbed calibration) and writes the truth to DIR/truth/.\n"
+      "--compare-frame T --out X.png renders the pose at T seconds clean and realistic\n"
+      "(day / evening / lamp) side by side."};
   std::string resolution = "424x240";
   std::string scene = "default";
+  std::string realism = "clean", realism_config, lighting;
+  double compare_frame = -1.0;
   std::string bias_gyro, bias_accel;
   bool no_imu_noise = false, no_bias_walk = false, quiet = false;
   app.add_option("--trajectory", o.trajectory_path,
                  "TUM trajectory of the IMU in the world (t x y z qx qy qz qw, seconds), or an "
                  "ASL ground-truth CSV")
       ->check(CLI::ExistingFile);
-  app.add_option("--out", o.out_dir, "output folder (created)")->required();
+  app.add_option("--out", o.out_dir,
+                 "output folder (created); with --compare-frame the PNG file to write")
+      ->required();
+  app.add_option("--realism", realism,
+                 "camera / IMU / calibration realism: clean (the ideal sensors, as before) | d455 "
+                 "(the AR-table RealSense D455 rig) | phone (rolling-shutter handheld)")
+      ->capture_default_str();
+  app.add_option("--realism-config", realism_config,
+                 "YAML overriding realism values (keys: tools/sim/realism.h, README.md)")
+      ->check(CLI::ExistingFile);
+  app.add_option("--lighting", lighting,
+                 "scene lighting: flat (per-triangle shading, the clean default) | day (default "
+                 "with realism; the mapping run's) | evening | lamp");
+  app.add_option("--compare-frame", compare_frame,
+                 "render the pose at this time (s from the trajectory start) clean and realistic "
+                 "(day, evening, lamp) side by side into the PNG --out, then exit");
   app.add_flag("--overwrite", o.overwrite,
                "if DIR already holds mav0/ or scene/, delete those first (else it is an error)");
   app.add_option("--cam-calib", o.cam_calib_path,
@@ -113,6 +135,33 @@ int main(int argc, char** argv) {
     return 2;
   }
   o.scene = *variant;
+  auto preset = nerfvins::sim::RealismPreset(realism);
+  if (!preset.ok()) {
+    std::fprintf(stderr, "nerfvins-sim: --realism: %s\n", preset.status().message().c_str());
+    return 2;
+  }
+  o.realism = *preset;
+  if (!realism_config.empty()) {
+    if (!o.realism.enabled) {
+      std::fprintf(stderr,
+                   "nerfvins-sim: --realism-config needs --realism d455 or phone (clean has no "
+                   "realism to configure)\n");
+      return 2;
+    }
+    const nerfvins::Status st = nerfvins::sim::ApplyRealismYamlFile(realism_config, &o.realism);
+    if (!st.ok()) {
+      std::fprintf(stderr, "nerfvins-sim: --realism-config: %s\n", st.message().c_str());
+      return 2;
+    }
+    o.realism_config_path = realism_config;
+  }
+  if (lighting.empty()) lighting = o.realism.enabled ? "day" : "flat";
+  auto light = nerfvins::sim::ParseSceneLighting(lighting);
+  if (!light.ok()) {
+    std::fprintf(stderr, "nerfvins-sim: --lighting: %s\n", light.status().message().c_str());
+    return 2;
+  }
+  o.lighting = *light;
   if (!bias_gyro.empty() && !ParseVec3(bias_gyro, &o.initial_bias_gyro)) {
     std::fprintf(stderr, "nerfvins-sim: --bias-gyro must be 'x,y,z', got '%s'\n",
                  bias_gyro.c_str());
@@ -126,6 +175,19 @@ int main(int argc, char** argv) {
   o.imu_white_noise = !no_imu_noise;
   o.imu_bias_walk = !no_bias_walk;
   o.progress = !quiet;
+  if (compare_frame >= 0.0) {
+    if (o.trajectory_path.empty()) {
+      std::fprintf(stderr, "nerfvins-sim: --compare-frame needs --trajectory\n");
+      return 2;
+    }
+    const nerfvins::Status st = nerfvins::sim::RenderComparison(o, compare_frame, o.out_dir);
+    if (!st.ok()) {
+      std::fprintf(stderr, "nerfvins-sim: error: %s\n", st.ToString().c_str());
+      return 1;
+    }
+    std::fprintf(stderr, "nerfvins-sim: wrote %s\n", o.out_dir.c_str());
+    return 0;
+  }
   if (!o.scene_only && o.trajectory_path.empty()) {
     std::fprintf(stderr, "nerfvins-sim: --trajectory is required (or use --scene-only)\n");
     return 2;

@@ -19,6 +19,7 @@
 
 #include "server/plugin_host/plugin_host.h"
 #include "server/sensor/io.h"
+#include "tools/sim/camera_model.h"
 #include "tools/sim/imu_synth.h"
 #include "tools/sim/random.h"
 
@@ -251,6 +252,11 @@ Status SimOptions::Validate() const {
     return InvalidArgumentError("sim.initial_bias_accel must be finite");
   if (renderer.empty()) return InvalidArgumentError("sim.renderer must name a renderer plugin");
   NV_RETURN_IF_ERROR(spline.Validate().WithContext("sim"));
+  NV_RETURN_IF_ERROR(realism.Validate().WithContext("sim"));
+  if (realism.enabled && image_noise_sigma > 0.0)
+    return InvalidArgumentError("sim.image_noise_sigma is for the clean camera only; the '" +
+                                realism.preset +
+                                "' camera has its own sensor noise (realism camera.sensor)");
   return Status::Ok();
 }
 
@@ -270,6 +276,12 @@ std::string SimSummary::BriefReport() const {
      << fit.knot_spacing_s << " s; fit to " << fit.num_poses << " poses: RMS "
      << fit.rms_position_m * 1e3 << " mm / " << fit.rms_rotation_deg << " deg, max "
      << fit.max_position_m * 1e3 << " mm / " << fit.max_rotation_deg << " deg\n"
+     << (num_renders > 0 ? "  realism: " + std::to_string(num_renders) + " renders (" +
+                               Num(static_cast<double>(num_renders) / std::max(1, num_frames), 3) +
+                               " per frame), exposure " + Num(min_exposure_s * 1e3, 4) + ".." +
+                               Num(max_exposure_s * 1e3, 4) + " ms, gain " + Num(min_gain, 3) +
+                               ".." + Num(max_gain, 3) + "\n"
+                         : std::string())
      << "  wall time: scene " << seconds_scene << " s, fit " << seconds_fit << " s, imu "
      << seconds_imu << " s, render " << seconds_render << " s, total " << seconds_total << " s\n";
   return os.str();
@@ -296,6 +308,54 @@ std::vector<int64_t> CameraStampOffsets(const SE3Spline& spline, int64_t begin_o
   return out;
 }
 
+Result<SimInputs> LoadSimInputs(const SimOptions& o) {
+  SimInputs in;
+  in.cam_path = o.cam_calib_path.empty() ? FindSharedFile(kDefaultCamCalibRel) : o.cam_calib_path;
+  if (in.cam_path.empty())
+    return NotFoundError(std::string("sim.cam_calib_path not given and the default ") +
+                         kDefaultCamCalibRel +
+                         " was not found (set NERFVINS_SHARED_DIR or --cam-calib)");
+  in.imu_path = o.imu_calib_path.empty() ? FindSharedFile(kDefaultImuCalibRel) : o.imu_calib_path;
+  if (in.imu_path.empty())
+    return NotFoundError(std::string("sim.imu_calib_path not given and the default ") +
+                         kDefaultImuCalibRel +
+                         " was not found (set NERFVINS_SHARED_DIR or --imu-calib)");
+  NV_ASSIGN_OR_RETURN(in.calib, ReadKalibrCamchain(in.cam_path));
+  NV_ASSIGN_OR_RETURN(in.imu_noise, ReadKalibrImu(in.imu_path));
+  {
+    const Camera& c = in.calib.camera;
+    const double sx = static_cast<double>(o.width) / c.width();
+    const double sy = static_cast<double>(o.height) / c.height();
+    Camera scaled = std::abs(sx - sy) < 1e-12 ? c.Scaled(sx) : c.Resized(o.width, o.height);
+    if (scaled.width() != o.width || scaled.height() != o.height)
+      scaled = c.Resized(o.width, o.height);
+    if (scaled.width() <= 0)
+      return InvalidArgumentError(in.cam_path + ": camera cannot be scaled to " +
+                                  std::to_string(o.width) + "x" + std::to_string(o.height));
+    in.calib.camera = scaled;
+  }
+  NV_ASSIGN_OR_RETURN(std::vector<StampedPose> poses, ReadTrajectoryAnyFormat(o.trajectory_path));
+  if (poses.size() < 4)
+    return InvalidArgumentError(o.trajectory_path + ": needs >= 4 poses, got " +
+                                std::to_string(poses.size()));
+  // Spline time = seconds since the first pose, whose stamp (rounded to 1 us,
+  // below the resolution of TUM files) is the origin of every output stamp.
+  in.t_origin_ns = static_cast<int64_t>(std::llround(poses.front().t_s * 1e6)) * 1000;
+  {
+    const double t_first = poses.front().t_s;
+    for (StampedPose& p : poses) p.t_s -= t_first;
+  }
+  {
+    const auto t0 = Clock::now();
+    auto fitted = SE3Spline::Fit(poses, o.spline, &in.fit);
+    if (!fitted.ok()) return fitted.status().WithContext(o.trajectory_path);
+    in.spline = std::move(fitted).value();
+    in.seconds_fit = SecondsSince(t0);
+  }
+
+  return in;
+}
+
 Result<SimSummary> RunSim(const SimOptions& o) {
   const auto t_start = Clock::now();
   NV_RETURN_IF_ERROR(o.Validate());
@@ -318,7 +378,7 @@ Result<SimSummary> RunSim(const SimOptions& o) {
 
   auto write_scene = [&]() -> Status {
     const auto t0 = Clock::now();
-    NV_RETURN_IF_ERROR(WriteArTableScene(summary.scene_dir, o.scene));
+    NV_RETURN_IF_ERROR(WriteArTableScene(summary.scene_dir, o.scene, o.lighting));
     summary.seconds_scene = SecondsSince(t0);
     return Status::Ok();
   };
@@ -328,56 +388,23 @@ Result<SimSummary> RunSim(const SimOptions& o) {
     return summary;
   }
 
-  // ---- Calibration ------------------------------------------------------------
-  const std::string cam_path =
-      o.cam_calib_path.empty() ? FindSharedFile(kDefaultCamCalibRel) : o.cam_calib_path;
-  if (cam_path.empty())
-    return NotFoundError(std::string("sim.cam_calib_path not given and the default ") +
-                         kDefaultCamCalibRel +
-                         " was not found (set NERFVINS_SHARED_DIR or --cam-calib)");
-  const std::string imu_path =
-      o.imu_calib_path.empty() ? FindSharedFile(kDefaultImuCalibRel) : o.imu_calib_path;
-  if (imu_path.empty())
-    return NotFoundError(std::string("sim.imu_calib_path not given and the default ") +
-                         kDefaultImuCalibRel +
-                         " was not found (set NERFVINS_SHARED_DIR or --imu-calib)");
-  NV_ASSIGN_OR_RETURN(CameraCalibration calib, ReadKalibrCamchain(cam_path));
-  NV_ASSIGN_OR_RETURN(ImuNoise imu_noise, ReadKalibrImu(imu_path));
-  {
-    const Camera& c = calib.camera;
-    const double sx = static_cast<double>(o.width) / c.width();
-    const double sy = static_cast<double>(o.height) / c.height();
-    Camera scaled = std::abs(sx - sy) < 1e-12 ? c.Scaled(sx) : c.Resized(o.width, o.height);
-    if (scaled.width() != o.width || scaled.height() != o.height)
-      scaled = c.Resized(o.width, o.height);
-    if (scaled.width() <= 0)
-      return InvalidArgumentError(cam_path + ": camera cannot be scaled to " +
-                                  std::to_string(o.width) + "x" + std::to_string(o.height));
-    calib.camera = scaled;
-    summary.camera = scaled;
-  }
-
-  // ---- Trajectory + spline ------------------------------------------------------
-  NV_ASSIGN_OR_RETURN(std::vector<StampedPose> poses, ReadTrajectoryAnyFormat(o.trajectory_path));
-  if (poses.size() < 4)
-    return InvalidArgumentError(o.trajectory_path + ": needs >= 4 poses, got " +
-                                std::to_string(poses.size()));
-  // Spline time = seconds since the first pose, whose stamp (rounded to 1 us,
-  // below the resolution of TUM files) is the origin of every output stamp.
-  const int64_t t_origin_ns = static_cast<int64_t>(std::llround(poses.front().t_s * 1e6)) * 1000;
-  {
-    const double t_first = poses.front().t_s;
-    for (StampedPose& p : poses) p.t_s -= t_first;
-  }
+  // ---- Calibration, trajectory + spline ------------------------------------------
+  NV_ASSIGN_OR_RETURN(SimInputs inputs, LoadSimInputs(o));
+  const std::string& cam_path = inputs.cam_path;
+  const std::string& imu_path = inputs.imu_path;
+  CameraCalibration calib = inputs.calib;
+  const ImuNoise imu_noise = inputs.imu_noise;
+  const int64_t t_origin_ns = inputs.t_origin_ns;
+  const SE3Spline& spline = inputs.spline;
+  summary.camera = calib.camera;
   summary.t_origin_ns = t_origin_ns;
-  SE3Spline spline;
-  {
-    const auto t0 = Clock::now();
-    auto fitted = SE3Spline::Fit(poses, o.spline, &summary.fit);
-    if (!fitted.ok()) return fitted.status().WithContext(o.trajectory_path);
-    spline = std::move(fitted).value();
-    summary.seconds_fit = SecondsSince(t0);
-  }
+  summary.fit = inputs.fit;
+  summary.seconds_fit = inputs.seconds_fit;
+  // Realism: `calib` and the simulated IMU noise are the truth; the user has
+  // `user_calib` and the Kalibr file's noise figures.
+  const bool realism = o.realism.enabled;
+  const RealismDraw draw = DrawRealism(o.realism, o.seed);
+  const CameraCalibration user_calib = realism ? PerturbCalibration(calib, draw) : calib;
 
   // ---- Crop -----------------------------------------------------------------------
   const int64_t begin_ns =
@@ -411,44 +438,91 @@ Result<SimSummary> RunSim(const SimOptions& o) {
   imu_opts.initial_bias_gyro = o.initial_bias_gyro;
   imu_opts.initial_bias_accel = o.initial_bias_accel;
   imu_opts.seed = DeriveSeed(o.seed, 0);
+  if (realism) {
+    const double k = o.realism.imu.noise_factor;
+    imu_opts.noise.gyro_noise_density *= k;
+    imu_opts.noise.gyro_random_walk *= k;
+    imu_opts.noise.accel_noise_density *= k;
+    imu_opts.noise.accel_random_walk *= k;
+    imu_opts.initial_bias_gyro += draw.gyro_bias;
+    imu_opts.initial_bias_accel += draw.accel_bias;
+    imu_opts.use_sensor_matrices = true;
+    imu_opts.gyro_matrix = draw.GyroMatrix();
+    imu_opts.accel_matrix = draw.AccelMatrix();
+  }
   ImuSynthOutput imu;
   {
     const auto t0 = Clock::now();
     NV_ASSIGN_OR_RETURN(imu, SynthesizeImu(spline, t_origin_ns, begin_ns, end_ns, imu_opts));
+    if (realism) {
+      // The sensor's output resolution, then the stamps the host sees.
+      QuantizeImu(o.realism.imu.gyro_lsb, o.realism.imu.accel_lsb, &imu.imu);
+      std::vector<int64_t> t(imu.imu.size());
+      for (size_t i = 0; i < t.size(); ++i) t[i] = imu.imu[i].t_ns;
+      t = JitterStamps(t, o.realism.imu.imu_jitter_us * 1e-6, draw.imu_jitter_seed);
+      for (size_t i = 0; i < t.size(); ++i) imu.imu[i].t_ns = t[i];
+    }
     summary.seconds_imu = SecondsSince(t0);
   }
   summary.num_imu = static_cast<int>(imu.imu.size());
   summary.t_first_imu_ns = imu.imu.front().t_ns;
   summary.t_last_imu_ns = imu.imu.back().t_ns;
 
-  // The noise actually simulated (what the Kalibr YAML states).
-  ImuNoise simulated = imu_noise;
+  // The noise actually simulated (what the Kalibr YAML states; with realism
+  // the truth's, while the user's file keeps the Kalibr figures).
+  ImuNoise simulated = imu_opts.noise;
   simulated.rate_hz = o.imu_rate_hz;
   if (!o.imu_white_noise) simulated.gyro_noise_density = simulated.accel_noise_density = 0.0;
   if (!o.imu_bias_walk) simulated.gyro_random_walk = simulated.accel_random_walk = 0.0;
+  ImuNoise user_noise = realism ? imu_noise : simulated;
+  user_noise.rate_hz = o.imu_rate_hz;
 
   // ---- Write IMU, ground truth, calibration -----------------------------------------
   const fs::path mav0 = out / "mav0";
   NV_RETURN_IF_ERROR(WriteAslImuCsv((mav0 / "imu0" / "data.csv").string(), imu.imu));
   NV_RETURN_IF_ERROR(
-      WriteText(mav0 / "imu0" / "sensor.yaml", ImuSensorYaml(simulated, o.imu_rate_hz)));
+      WriteText(mav0 / "imu0" / "sensor.yaml", ImuSensorYaml(user_noise, o.imu_rate_hz)));
   NV_RETURN_IF_ERROR(WriteAslGroundTruthCsv(
       (mav0 / "state_groundtruth_estimate0" / "data.csv").string(), imu.groundtruth));
   NV_RETURN_IF_ERROR(
       WriteText(mav0 / "state_groundtruth_estimate0" / "sensor.yaml", GroundTruthSensorYaml()));
-  NV_RETURN_IF_ERROR(WriteKalibrCamchain((out / "kalibr_imucam_chain.yaml").string(), calib));
-  NV_RETURN_IF_ERROR(WriteKalibrImu((out / "kalibr_imu_chain.yaml").string(), simulated, "/imu0"));
+  NV_RETURN_IF_ERROR(WriteKalibrCamchain((out / "kalibr_imucam_chain.yaml").string(), user_calib));
+  NV_RETURN_IF_ERROR(WriteKalibrImu((out / "kalibr_imu_chain.yaml").string(), user_noise, "/imu0"));
   NV_RETURN_IF_ERROR(
-      WriteText(mav0 / "cam0" / "sensor.yaml", CameraSensorYaml(calib, o.cam_rate_hz)));
+      WriteText(mav0 / "cam0" / "sensor.yaml", CameraSensorYaml(user_calib, o.cam_rate_hz)));
+  const fs::path truth_dir = out / "truth";
+  if (realism) {
+    NV_RETURN_IF_ERROR(
+        WriteKalibrCamchain((truth_dir / "kalibr_imucam_chain.yaml").string(), calib));
+    NV_RETURN_IF_ERROR(
+        WriteKalibrImu((truth_dir / "kalibr_imu_chain.yaml").string(), simulated, "/imu0"));
+    NV_RETURN_IF_ERROR(WriteText(truth_dir / "realism.yaml", RealismYaml(o.realism, draw)));
+  }
 
   // ---- Camera frames ---------------------------------------------------------------
-  const std::vector<int64_t> stamps =
+  std::vector<int64_t> stamps =
       CameraStampOffsets(spline, begin_ns, end_ns, o.cam_rate_hz, calib.time_offset_s);
+  if (realism) {
+    // Every row's exposure window must lie on the spline.
+    const double margin =
+        0.5 *
+        (o.realism.camera.exposure.max_exposure_ms + o.realism.camera.rolling_shutter.readout_ms) *
+        1e-3;
+    std::vector<int64_t> kept;
+    for (const int64_t t : stamps) {
+      const double t_imu = NsToSec(t + SecToNs(calib.time_offset_s));
+      if (t_imu - margin >= spline.t_min() && t_imu + margin <= spline.t_max()) kept.push_back(t);
+    }
+    stamps = std::move(kept);
+  }
   if (stamps.empty())
     return OutOfRangeError("sim: no camera frame fits in the cropped trajectory [" +
                            Num(NsToSec(begin_ns)) + ", " + Num(NsToSec(end_ns)) + "] s");
   std::vector<int64_t> stamps_abs(stamps.size());
   for (size_t i = 0; i < stamps.size(); ++i) stamps_abs[i] = t_origin_ns + stamps[i];
+  // The stamps written (and the frames' file names): jittered with realism.
+  if (realism)
+    stamps_abs = JitterStamps(stamps_abs, o.realism.imu.cam_jitter_us * 1e-6, draw.cam_jitter_seed);
   summary.num_frames = static_cast<int>(stamps.size());
   summary.t_first_frame_ns = stamps_abs.front();
   summary.t_last_frame_ns = stamps_abs.back();
@@ -485,6 +559,48 @@ Result<SimSummary> RunSim(const SimOptions& o) {
     if (!r.ok()) return r.status().WithContext("sim: renderer '" + o.renderer + "'");
     renderers.push_back(std::move(r).value());
   }
+  // Realism: the realistic camera and the auto-exposure across frames,
+  // started converged on the first frame's view (pre-roll).
+  struct FrameTruth {
+    double t_row0_mid_s = 0.0;
+    ExposureSetting setting;
+    int samples = 0;
+    double motion_px = 0.0;
+    double mean = 0.0;
+  };
+  std::vector<FrameTruth> frame_truth(realism ? stamps.size() : 0);
+  std::unique_ptr<RealisticCamera> rcam;
+  std::unique_ptr<ExposureSchedule> schedule;
+  if (realism) {
+    rcam =
+        std::make_unique<RealisticCamera>(o.realism, draw, calib.camera, calib.T_imu_cam, spline);
+    double near0 = 0.0;
+    auto pre = rcam->Preroll(*renderers[0], NsToSec(stamps[0] + offset_ns), &near0);
+    if (!pre.ok()) return pre.status().WithContext("sim: auto-exposure pre-roll");
+    schedule = std::make_unique<ExposureSchedule>(o.realism.camera.exposure,
+                                                  o.realism.camera.optics.srgb, *pre, near0);
+  }
+  auto realistic_frame = [&](Renderer& renderer, int i) -> Status {
+    try {
+      ExposureSetting setting;
+      double near_depth = 0.0;
+      if (!schedule->Wait(i, &setting, &near_depth))
+        return UnavailableError("stopped: another frame failed");
+      NV_ASSIGN_OR_RETURN(RealisticFrame f,
+                          rcam->Render(renderer, NsToSec(stamps[i] + offset_ns), setting,
+                                       near_depth, DeriveSeed(draw.frame_noise_seed, i)));
+      schedule->Publish(i, f.mean, f.near_depth_m);
+      FrameTruth& ft = frame_truth[i];
+      ft.t_row0_mid_s = f.t_row0_mid_s;
+      ft.setting = setting;
+      ft.samples = static_cast<int>(f.plan.times.size());
+      ft.motion_px = f.motion_px;
+      ft.mean = f.mean;
+      return WriteFrame(f.rgb, o, i, image_dir / (std::to_string(stamps_abs[i]) + ".png"));
+    } catch (const std::exception& e) {
+      return InternalError(std::string("realistic camera: ") + e.what());
+    }
+  };
   std::atomic<int> next{0};
   std::atomic<int> done{0};
   std::atomic<bool> failed{false};
@@ -497,7 +613,9 @@ Result<SimSummary> RunSim(const SimOptions& o) {
       const int i = next.fetch_add(1);
       if (i >= static_cast<int>(stamps.size())) return;
       Status st;
-      {
+      if (realism) {
+        st = realistic_frame(renderer, i);
+      } else {
         auto view = renderer.Render(T_world_cams[i], calib.camera);
         if (!view.ok()) {
           st = view.status();
@@ -517,6 +635,7 @@ Result<SimSummary> RunSim(const SimOptions& o) {
         if (!failed.exchange(true))
           first_error = st.WithContext("sim: frame " + std::to_string(i) +
                                        " (t = " + std::to_string(stamps_abs[i]) + " ns)");
+        if (schedule) schedule->Abort();
         return;
       }
       done.fetch_add(1);
@@ -533,6 +652,42 @@ Result<SimSummary> RunSim(const SimOptions& o) {
   if (failed.load()) return first_error;
   progress.Update(done.load(), /*final=*/true);
   summary.seconds_render = SecondsSince(t_render);
+
+  if (realism) {
+    // Per frame: the exposure window of row 0 (IMU clock), gain and readout;
+    // row r's window is row 0's shifted by r * line_delay.
+    std::ostringstream csv;
+    const double readout_s = rcam->readout_s(), line_s = rcam->line_delay_s();
+    csv << "# nerfvins-sim truth: the exposure of every frame (IMU clock = ground-truth clock).\n"
+        << "# Row r (0 = top) of the frame is exposed over [exposure_start_ns, exposure_end_ns]"
+           " + r * line_delay_ns;\n"
+        << "# its capture (mid-exposure) time is t_row0_mid_ns + r * line_delay_ns. The centre"
+           " row is mid-exposure at\n"
+        << "# the nominal stamp + timeshift_cam_imu (truth/kalibr_imucam_chain.yaml); t_cam_ns is"
+           " the stamp written\n"
+        << "# (mav0/cam0/data.csv, with jitter). samples = renders integrated over the exposure;"
+           " mean_level = AE metering.\n"
+        << "#t_cam_ns,t_row0_mid_ns,exposure_start_ns,exposure_end_ns,exposure_s,gain,readout_ns,"
+           "line_delay_ns,t_row_last_mid_ns,samples,motion_px,mean_level\n";
+    summary.min_exposure_s = summary.min_gain = 1e300;
+    for (size_t i = 0; i < frame_truth.size(); ++i) {
+      const FrameTruth& f = frame_truth[i];
+      const double T = f.setting.exposure_s;
+      const int64_t row0 = t_origin_ns + static_cast<int64_t>(std::llround(f.t_row0_mid_s * 1e9));
+      const int64_t half = static_cast<int64_t>(std::llround(0.5 * T * 1e9));
+      csv << stamps_abs[i] << "," << row0 << "," << row0 - half << "," << row0 + half << ","
+          << G17(T) << "," << G17(f.setting.gain) << ","
+          << static_cast<int64_t>(std::llround(readout_s * 1e9)) << "," << G17(line_s * 1e9) << ","
+          << row0 + static_cast<int64_t>(std::llround(readout_s * 1e9)) << "," << f.samples << ","
+          << G17(f.motion_px) << "," << G17(f.mean) << "\n";
+      summary.num_renders += f.samples;
+      summary.min_exposure_s = std::min(summary.min_exposure_s, T);
+      summary.max_exposure_s = std::max(summary.max_exposure_s, T);
+      summary.min_gain = std::min(summary.min_gain, f.setting.gain);
+      summary.max_gain = std::max(summary.max_gain, f.setting.gain);
+    }
+    NV_RETURN_IF_ERROR(WriteText(truth_dir / "frames.csv", csv.str()));
+  }
 
   // ---- Summary (deterministic: no wall times) ---------------------------------------
   {
@@ -567,6 +722,15 @@ Result<SimSummary> RunSim(const SimOptions& o) {
       << "  fit_max_position_m: " << G17(summary.fit.max_position_m) << "\n"
       << "  fit_rms_rotation_deg: " << G17(summary.fit.rms_rotation_deg) << "\n"
       << "  fit_max_rotation_deg: " << G17(summary.fit.max_rotation_deg) << "\n";
+    // Keys added with realism / lighting (absent from a clean, flat run, whose
+    // summary stays what it always was).
+    if (o.lighting != SceneLighting::kFlat)
+      y << "lighting: " << SceneLightingName(o.lighting) << "\n";
+    if (realism)
+      y << "realism: " << o.realism.preset << "\n"
+        << "realism_config: \"" << o.realism_config_path << "\"\n"
+        << "realism_truth: truth/realism.yaml\n"
+        << "num_renders: " << summary.num_renders << "\n";
     NV_RETURN_IF_ERROR(WriteText(out / "sim_summary.yaml", y.str()));
   }
   summary.seconds_total = SecondsSince(t_start);

@@ -17,6 +17,22 @@
 //      frames whose t_imu is outside the cropped spline range are not made;
 //   5. optional image noise N(0, sigma^2) gray levels per pixel and channel.
 //
+// Realism (SimOptions::realism, tools/sim/realism.h; preset "clean" = none,
+// which is the output above bit for bit): with "d455" / "phone"
+//   * the calibration the user has (DIR/kalibr_*.yaml, the sensor.yaml files)
+//     is the truth perturbed by drawn errors; the truth and every drawn value
+//     go to DIR/truth/;
+//   * the IMU has turn-on biases, scale-factor and misalignment errors, LSB
+//     quantization, time-stamp jitter, and 1.3x the noise of the user's file;
+//   * each frame is exposed by the auto-exposure loop, integrated along the
+//     true trajectory over its exposure window (motion blur; rolling shutter
+//     row by row), developed by the sensor model (Poisson-Gaussian noise,
+//     PRNU, vignetting, white balance, sRGB, JPEG) (tools/sim/camera_model.h).
+//   The frame stamped t_cam (jittered) has its centre row mid-exposure at
+//   t_imu = t_cam,nominal + timeshift_true; cam0_poses_tum.txt holds the
+//   camera pose at that instant. Ground truth stays the true trajectory at
+//   the true IMU times, with the true biases.
+//
 // Output (out_dir):
 //   mav0/imu0/data.csv, mav0/imu0/sensor.yaml
 //   mav0/cam0/data.csv, mav0/cam0/data/<t_ns>.png, mav0/cam0/sensor.yaml
@@ -26,6 +42,10 @@
 //   scene/                     the mesh scene (tools/sim/ar_table_scene.h)
 //   cam0_poses_tum.txt         T_world_cam of every frame (TUM, stamped t_cam)
 //   sim_summary.yaml           options, counts and spline fit errors (no wall times)
+//   truth/                     realism only: kalibr_imucam_chain.yaml and
+//                              kalibr_imu_chain.yaml (true values), realism.yaml
+//                              (options + drawn values), frames.csv (exposure
+//                              window, gain and readout of every frame)
 #pragma once
 
 #include <cstdint>
@@ -36,6 +56,7 @@
 #include "nerfvins/sdk/lie.h"
 #include "nerfvins/sdk/status.h"
 #include "tools/sim/ar_table_scene.h"
+#include "tools/sim/realism.h"
 #include "tools/sim/se3_spline.h"
 
 namespace nerfvins::sim {
@@ -77,15 +98,23 @@ struct SimOptions {
   int height = 240;            ///< output image height, px, [16, 8192]
 
   SceneVariant scene = SceneVariant::kDefault;
+  /// The scene's lighting (flat = the per-triangle shading of the clean sim).
+  SceneLighting lighting = SceneLighting::kFlat;
   /// Only write out_dir/scene/ (no trajectory needed).
   bool scene_only = false;
+
+  /// Camera / IMU / calibration realism; RealismPreset("clean") = none.
+  RealismOptions realism;
+  /// Informational: the --realism-config file the realism came from ("" = none).
+  std::string realism_config_path;
 
   uint64_t seed = 1;                       ///< IMU noise and image noise seed
   bool imu_white_noise = true;             ///< add gyro/accel white noise
   bool imu_bias_walk = true;               ///< random-walk the biases
   Vec3 initial_bias_gyro = Vec3::Zero();   ///< rad/s
   Vec3 initial_bias_accel = Vec3::Zero();  ///< m/s^2
-  /// Image noise std in gray levels, [0, 100]; 0 = none.
+  /// Image noise std in gray levels, [0, 100]; 0 = none. Clean realism only
+  /// (the realistic camera has its own sensor noise).
   double image_noise_sigma = 0.0;
   /// Write 8-bit grey PNGs instead of RGB.
   bool gray = false;
@@ -123,14 +152,42 @@ struct SimSummary {
   double seconds_imu = 0.0;
   double seconds_render = 0.0;
   double seconds_total = 0.0;
+  /// Realism: renders made (sub-samples of all frames), and the range of the
+  /// exposure times / gains the frames got.
+  int64_t num_renders = 0;
+  double min_exposure_s = 0.0, max_exposure_s = 0.0;
+  double min_gain = 0.0, max_gain = 0.0;
 
   /// Multi-line human-readable report.
   std::string BriefReport() const;
 };
 
+/// The inputs of a run: the calibration files (defaults from the shared
+/// folder) with the camera scaled to the output size, and the spline fitted to
+/// the trajectory (time axis: seconds since its first pose, t_origin_ns).
+struct SimInputs {
+  std::string cam_path;
+  std::string imu_path;
+  CameraCalibration calib;  ///< camera scaled to options.width x height
+  ImuNoise imu_noise;       ///< as the Kalibr file states
+  int64_t t_origin_ns = 0;
+  SE3Spline spline;
+  SplineFitReport fit;
+  double seconds_fit = 0.0;
+};
+Result<SimInputs> LoadSimInputs(const SimOptions& options);
+
 /// Runs the simulator (see the file comment). Never aborts; errors name the
 /// file / option / frame.
 Result<SimSummary> RunSim(const SimOptions& options);
+
+/// Renders the camera pose at `t_s` (seconds from the trajectory start) as the
+/// clean camera (flat lighting) and as the `d455` camera under day, evening
+/// and lamp lighting (auto-exposure converged on that view, motion blur of the
+/// true motion), 2 x 2 side by side with labels, into the PNG `png_path`.
+/// Uses the trajectory, calibration, renderer and seed of `options`; scenes
+/// are written to a temporary folder that is removed afterwards.
+Status RenderComparison(const SimOptions& options, double t_s, const std::string& png_path);
 
 /// The stamps of camera frames for a cropped spline: t_cam(k) = begin +
 /// round(k * 1e9 / rate) ns (offsets from t_origin), keeping those whose
