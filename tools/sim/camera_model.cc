@@ -181,24 +181,27 @@ cv::Mat SensorModel::Develop(const cv::Mat& radiance, const ExposureSetting& s, 
     for (int dn = 0; dn < levels; ++dn)
       lut[c * levels + dn] =
           static_cast<uint8_t>(std::lround(255.0 * ToneCurve(white_balance_[c] * dn / max_dn_)));
-  cv::Mat shot, read;
+  // One standard normal per pixel and channel: above 20 electrons shot and
+  // read noise are independent Gaussians and are drawn as their sum,
+  //   e' = lambda + sqrt(lambda + (read_noise K)^2) z   (electrons),
+  // below it the shot noise is an exact Poisson draw (uniforms) and z is the
+  // read noise alone. The full well clips e'.
+  cv::Mat z;
   cv::RNG rng(frame_seed);
   if (so.noise) {
-    shot.create(height_, width_, CV_32FC3);
-    read.create(height_, width_, CV_32FC3);
-    rng.fill(shot, cv::RNG::NORMAL, 0.0, 1.0);
-    rng.fill(read, cv::RNG::NORMAL, 0.0, 1.0);
+    z.create(height_, width_, CV_32FC3);
+    rng.fill(z, cv::RNG::NORMAL, 0.0, 1.0);
   }
-  const double read_sigma = so.noise ? so.read_noise_dn : 0.0;
-  const double inv_k = 1.0 / e_per_dn_;
+  const double read_e = so.noise ? so.read_noise_dn * e_per_dn_ : 0.0;  // read noise, electrons
+  const double read_e2 = read_e * read_e;
+  const double dn_per_e = s.gain / e_per_dn_;
   cv::Mat out(height_, width_, CV_8UC3);
   double luma_sum = 0.0;
   for (int v = 0; v < height_; ++v) {
     const float* L = radiance.ptr<float>(v);
     const float* V = vignetting_.ptr<float>(v);
     const float* P = prnu_.ptr<float>(v);
-    const float* zs = so.noise ? shot.ptr<float>(v) : nullptr;
-    const float* zr = so.noise ? read.ptr<float>(v) : nullptr;
+    const float* zv = so.noise ? z.ptr<float>(v) : nullptr;
     uint8_t* o = out.ptr<uint8_t>(v);
     for (int u = 0; u < width_; ++u) {
       double luma = 0.0;
@@ -208,7 +211,7 @@ cv::Mat SensorModel::Develop(const cv::Mat& radiance, const ExposureSetting& s, 
         double e = lambda;
         if (so.noise) {
           if (lambda < 20.0) {
-            // Exact Poisson (Knuth's product of uniforms).
+            // Exact Poisson (Knuth's product of uniforms), then read noise.
             const double limit = std::exp(-lambda);
             double p = rng.uniform(0.0, 1.0);
             int k = 0;
@@ -216,15 +219,14 @@ cv::Mat SensorModel::Develop(const cv::Mat& radiance, const ExposureSetting& s, 
               ++k;
               p *= rng.uniform(0.0, 1.0);
             }
-            e = k;
+            e = k + read_e * zv[i];
           } else {
-            e = lambda + std::sqrt(lambda) * zs[i];
+            e = lambda + std::sqrt(lambda + read_e2) * zv[i];
           }
         }
-        e = std::clamp(e, 0.0, so.full_well_e);
-        double dn = s.gain * (e * inv_k + (so.noise ? read_sigma * zr[i] : 0.0));
-        dn = std::clamp(std::round(dn), 0.0, max_dn_);
-        const uint8_t y = lut[c * levels + static_cast<int>(dn)];
+        e = std::min(e, so.full_well_e);
+        const double dn = std::clamp(e * dn_per_e, 0.0, max_dn_);
+        const uint8_t y = lut[c * levels + static_cast<int>(dn + 0.5)];
         o[i] = y;
         luma += kLuma[c] * y;
       }

@@ -12,9 +12,10 @@
 //   electrons   lambda   = Lbar * V(x) * P(x, c) * (full_well / T_sat) * T
 //               V = 1 - vignetting (r / r_corner)^2, P ~ N(1, prnu^2) fixed per run,
 //               T_sat = saturation_exposure (the sensitivity)
-//               e ~ Poisson(lambda), clipped to the full well
-//   raw         DN = round(g * (e / K + n_read)),  n_read ~ N(0, read_noise^2),
-//               K = full_well / (2^bits - 1) electrons per DN, clipped to [0, 2^bits - 1]
+//               e ~ Poisson(lambda)
+//   raw         DN = round(g * min(e + K n_read, full_well) / K),  n_read ~ N(0, read_noise^2)
+//               (read noise in DN at unit gain), K = full_well / (2^bits - 1)
+//               electrons per DN, clipped to [0, 2^bits - 1]
 //   output      y = round(255 * srgb(min(1, wb_c * DN / (2^bits - 1))))
 //               then a JPEG encode + decode at the configured quality
 // (Poisson-Gaussian model: Foi et al. 2008, IEEE TIP 17(10); photon transfer

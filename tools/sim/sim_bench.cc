@@ -1,6 +1,9 @@
 // Benchmarks of the simulator (Google Benchmark; wall time, 1 iteration each):
 //   BM_SimulateArTable60s   RunSim on 60 s of ar_table_01 at the defaults
 //                           (400 Hz IMU, 30 Hz 424x240 RGB frames, mesh renderer)
+//   BM_SimulateArTable60sD455  the same with --realism d455 (day lighting):
+//                           renders per frame, exposure range; compare cpu_s
+//                           with BM_SimulateArTable60s
 //   BM_WriteScene           the default AR-table scene folder
 //   BM_FitSpline            spline fit to ar_table_01 (8156 poses)
 //   BM_SynthesizeImu60s     60 s of IMU at 400 Hz from the fitted spline
@@ -36,9 +39,11 @@ void CleanUp() {
 
 std::string Traj() { return FindSharedFile("data/trajectories/ar_table_01.txt"); }
 
-void BM_SimulateArTable60s(benchmark::State& state) {
+void SimulateArTable60s(benchmark::State& state, const char* realism) {
   if (Traj().empty()) return state.SkipWithError("shared data not found (set NERFVINS_SHARED_DIR)");
   SimOptions o;
+  o.realism = *RealismPreset(realism);
+  if (o.realism.enabled) o.lighting = SceneLighting::kDay;
   o.trajectory_path = Traj();
   o.duration_s = 60.0;
   o.progress = false;
@@ -54,10 +59,21 @@ void BM_SimulateArTable60s(benchmark::State& state) {
     state.counters["imu"] = s->num_imu;
     state.counters["render_s"] = s->seconds_render;
     state.counters["frames_per_s"] = s->num_frames / s->seconds_render;
+    if (s->num_renders > 0) {
+      state.counters["renders_per_frame"] = static_cast<double>(s->num_renders) / s->num_frames;
+      state.counters["max_exposure_ms"] = 1e3 * s->max_exposure_s;
+    }
   }
   CleanUp();
 }
+void BM_SimulateArTable60s(benchmark::State& state) { SimulateArTable60s(state, "clean"); }
+void BM_SimulateArTable60sD455(benchmark::State& state) { SimulateArTable60s(state, "d455"); }
 BENCHMARK(BM_SimulateArTable60s)->Arg(2)->Iterations(1)->Unit(benchmark::kSecond)->UseRealTime();
+BENCHMARK(BM_SimulateArTable60sD455)
+    ->Arg(2)
+    ->Iterations(1)
+    ->Unit(benchmark::kSecond)
+    ->UseRealTime();
 
 void BM_WriteScene(benchmark::State& state) {
   for (auto _ : state) {
