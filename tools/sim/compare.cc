@@ -2,6 +2,7 @@
 // the realistic camera under three lightings, side by side.
 #include <unistd.h>
 
+#include <cstdio>
 #include <filesystem>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -47,7 +48,20 @@ cv::Mat Labelled(const cv::Mat& rgb, const std::string& label) {
 
 }  // namespace
 
+namespace {
+Status RenderComparisonImpl(const SimOptions& o, double t_s, const std::string& png_path);
+}  // namespace
+
 Status RenderComparison(const SimOptions& o, double t_s, const std::string& png_path) {
+  try {
+    return RenderComparisonImpl(o, t_s, png_path);
+  } catch (const std::exception& e) {
+    return InternalError(std::string("compare: ") + e.what());
+  }
+}
+
+namespace {
+Status RenderComparisonImpl(const SimOptions& o, double t_s, const std::string& png_path) {
   if (o.trajectory_path.empty())
     return InvalidArgumentError("compare: sim.trajectory_path is required");
   if (png_path.size() < 5 || png_path.substr(png_path.size() - 4) != ".png")
@@ -98,6 +112,11 @@ Status RenderComparison(const SimOptions& o, double t_s, const std::string& png_
   std::vector<cv::Mat> images;
   std::vector<std::string> labels;
   for (const Panel& p : panels) {
+    if (o.progress) {
+      std::fprintf(stderr, "[nerfvins-sim] compare: %s (writing the scene, rendering)\n",
+                   p.title.c_str());
+      std::fflush(stderr);
+    }
     const fs::path dir = tmp.path / SceneLightingName(p.lighting);
     ApplySceneLighting(p.lighting, &scene);
     NV_RETURN_IF_ERROR(WriteScene(scene, dir.string()).WithContext("compare"));
@@ -148,5 +167,6 @@ Status RenderComparison(const SimOptions& o, double t_s, const std::string& png_
   }
   return Status::Ok();
 }
+}  // namespace
 
 }  // namespace nerfvins::sim

@@ -581,7 +581,12 @@ Result<SimSummary> RunSim(const SimOptions& o) {
     rcam =
         std::make_unique<RealisticCamera>(o.realism, draw, calib.camera, calib.T_imu_cam, spline);
     double near0 = 0.0;
-    auto pre = rcam->Preroll(*renderers[0], NsToSec(stamps[0] + offset_ns), &near0);
+    Result<ExposureSetting> pre = InternalError("not run");
+    try {
+      pre = rcam->Preroll(*renderers[0], NsToSec(stamps[0] + offset_ns), &near0);
+    } catch (const std::exception& e) {
+      pre = InternalError(std::string("realistic camera: ") + e.what());
+    }
     if (!pre.ok()) return pre.status().WithContext("sim: auto-exposure pre-roll");
     schedule = std::make_unique<ExposureSchedule>(o.realism.camera.exposure,
                                                   o.realism.camera.optics.srgb, *pre, near0);
