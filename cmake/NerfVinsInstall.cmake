@@ -6,12 +6,14 @@
 #   nerfvins_add_executable  -> <p>/bin/<tool>
 #   nerfvins_add_plugin      -> <p>/lib/nerfvins/plugins/libnerfvins_<kind>_<name>.so
 #   plugins/sdk              -> <p>/include/nerfvins/{plugin_abi.h,plugin_helpers.hpp,sdk/*.h}
+#                               (the C ABI, the helpers, the C++ core incl. map_folder.h)
 #   proto/                   -> <p>/share/nerfvins/proto/nerfvins/v1/*.proto
 # This file adds, at the end of the top-level directory (the targets exist then):
 #   config/                  -> <p>/share/nerfvins/config (server and estimator presets)
 #   NerfVins::proto          -> <p>/lib/libnerfvins_proto.a + <p>/include/nerfvins/generated/
 #   the CMake package        -> <p>/lib/cmake/NerfVins/ (NerfVinsConfig.cmake, version file,
-#                               NerfVinsTargets.cmake = NerfVins::plugin_sdk,
+#                               NerfVinsTargets.cmake = NerfVins::plugin_sdk (the static
+#                               SDK library <p>/lib/libnerfvins_sdk.a),
 #                               NerfVinsProtoTargets.cmake = NerfVins::proto,
 #                               NerfVinsPluginHelpers.cmake = nerfvins_configure_plugin())
 # so that `find_package(NerfVins)` works for out-of-tree plugins and client apps

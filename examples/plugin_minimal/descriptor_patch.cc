@@ -103,8 +103,6 @@ nv_status Create(const char* config_yaml, void** out_handle) {
   });
 }
 
-void Destroy(void* handle) { sdk::Destroy(handle); }
-
 nv_status Configure(void* handle, const char* config_yaml) {
   return sdk::Call<Patch>(handle, [&](Patch& self) { ApplyYaml(config_yaml, &self.options); });
 }
@@ -114,14 +112,7 @@ nv_status DetectDescribe(void* handle, const nv_image* image, const nv_image* ma
   return sdk::Call<Patch>(handle, [&](Patch& self) {
     sdk::CheckNotNull(out, "out");
     const nv_image& img = sdk::CheckImage(image, "image");
-    if (mask != nullptr) {
-      sdk::CheckImage(mask, "mask", 1u << NV_PIXEL_GRAY8);
-      if (mask->width != img.width || mask->height != img.height)
-        sdk::Fail(NV_ERR_INVALID_ARGUMENT,
-                  "mask size " + std::to_string(mask->width) + "x" + std::to_string(mask->height) +
-                      " differs from the image size " + std::to_string(img.width) + "x" +
-                      std::to_string(img.height));
-    }
+    sdk::CheckMask(mask, img);  // NULL, or GRAY8 of the image's size
     // Grey copy (Rec. 601 weights for RGB).
     const int w = img.width, h = img.height;
     self.gray.resize(static_cast<size_t>(w) * h);
@@ -211,23 +202,17 @@ nv_status DetectDescribe(void* handle, const nv_image* image, const nv_image* ma
   });
 }
 
-const char* LastError(void* handle) { return sdk::LastError(handle); }
-
-const nv_descriptor_vtable_v1 kVtable = {Create, Destroy, Configure, DetectDescribe, LastError};
+const nv_descriptor_vtable_v1 kVtable = {Create, sdk::Destroy, Configure, DetectDescribe,
+                                         sdk::LastError};
 
 }  // namespace
 
+// The name must match the file name libnerfvins_descriptor_patch.so.
 extern "C" NV_PLUGIN_EXPORT int nerfvins_plugin_v1(nv_plugin_v1* out) {
-  nv_plugin_v1 info{};
-  info.struct_size = sizeof(info);
-  info.abi_major = NV_ABI_MAJOR;
-  info.abi_minor = NV_ABI_MINOR;
-  info.kind = NV_KIND_DESCRIPTOR;
-  info.name = "patch";  // must match the file name libnerfvins_descriptor_patch.so
-  info.version = "1.0.0";
-  info.description =
-      "example: grid keypoints + normalized 8x8 patch descriptors (examples/plugin_minimal)";
-  info.renderer = nullptr;
-  info.descriptor = &kVtable;
-  return sdk::FillPluginInfo(out, info);
+  return sdk::FillPluginInfo(
+      out,
+      sdk::DescriptorPluginInfo(
+          "patch", "1.0.0",
+          "example: grid keypoints + normalized 8x8 patch descriptors (examples/plugin_minimal)",
+          &kVtable));
 }

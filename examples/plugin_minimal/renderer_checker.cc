@@ -23,9 +23,15 @@
 //   color_b: [40, 40, 40]
 //   background: [90, 140, 200]
 // load_map(map_dir): the folder must exist; if it holds checker.yaml (the
-// "model" that build_map writes), its options are applied on top.
+// "model" that build_map writes; map.yaml's model_file when the folder has a
+// map.yaml, read with the SDK's nerfvins/sdk/map_folder.h), its options are
+// applied on top.
 // build_map: writes the effective options of request->config_yaml to
-// <map_dir>/checker.yaml and reports them as metrics.
+// <map_dir>/checker.yaml and reports them as metrics, with model_file:
+// checker.yaml so that nerfvins-map build records its checksum.
+//
+// Besides the header-only helpers it uses the SDK's C++ core (the static
+// library NerfVins::plugin_sdk): map_folder.h and abi_conversions.h.
 #include <yaml-cpp/yaml.h>
 
 #include <sys/stat.h>
@@ -42,6 +48,8 @@
 
 #include "nerfvins/plugin_abi.h"
 #include "nerfvins/plugin_helpers.hpp"
+#include "nerfvins/sdk/abi_conversions.h"
+#include "nerfvins/sdk/map_folder.h"
 
 namespace {
 
@@ -154,8 +162,6 @@ nv_status Create(const char* config_yaml, void** out_handle) {
   });
 }
 
-void Destroy(void* handle) { sdk::Destroy(handle); }
-
 nv_status Configure(void* handle, const char* config_yaml) {
   return sdk::Call<Checker>(
       handle, [&](Checker& self) { ApplyYaml(config_yaml, "config", &self.options); });
@@ -167,7 +173,16 @@ nv_status LoadMap(void* handle, const char* map_dir) {
     const std::string dir(map_dir);
     if (!IsDirectory(dir))
       sdk::Fail(NV_ERR_NOT_FOUND, "checker: map folder '" + dir + "' not found");
-    const std::string model = dir + "/checker.yaml";
+    // map.yaml (written by nerfvins-map build), when the folder has one, through
+    // the SDK's map folder library: a bad map.yaml is refused with the same
+    // message as by the server and the tools, and it names the model file (the
+    // host has checked its model_sha256 before calling load_map).
+    std::string model = dir + "/checker.yaml";
+    const std::string map_yaml = dir + "/" + nerfvins::map::kMapYamlFile;
+    if (std::ifstream(map_yaml).good()) {
+      const nerfvins::map::MapYaml m = sdk::ValueOrThrow(nerfvins::map::ReadMapYaml(map_yaml));
+      if (!m.model_file.empty()) model = nerfvins::map::ResolveMapPath(dir, m.model_file);
+    }
     std::ifstream in(model);
     if (!in) return;  // no model file: keep the configured options
     std::stringstream text;
@@ -245,32 +260,26 @@ nv_status BuildMap(const nv_build_request* request, const char** out_metrics_yam
     file.close();
     if (!file) sdk::Fail(NV_ERR_INTERNAL, "checker: cannot write '" + model + "'");
     progress.ReportOrThrow(1.0, "checker: wrote " + model);
-    // Owned by the plugin until the next call on this thread.
-    thread_local std::string metrics;
-    metrics = "checker_square_size: " + std::to_string(o.square_size) + "\n";
-    *out_metrics_yaml = metrics.c_str();
+    // Kept by the plugin until the next build_map on this thread.
+    // model_file: the host checksums it into map.yaml (model_sha256).
+    sdk::SetBuildMetrics("model_file: checker.yaml\nchecker_square_size: " +
+                             std::to_string(o.square_size) + "\n",
+                         out_metrics_yaml);
   });
 }
 
-const char* LastError(void* handle) { return sdk::LastError(handle); }
-
-// Static storage: the host keeps a pointer to this vtable.
-const nv_renderer_vtable_v1 kVtable = {Create, Destroy,  Configure, LoadMap,
-                                       Render, BuildMap, LastError};
+// Static storage: the host keeps a pointer to this vtable. destroy and
+// last_error are the SDK's (sdk::Destroy, sdk::LastError).
+const nv_renderer_vtable_v1 kVtable = {Create, sdk::Destroy, Configure,     LoadMap,
+                                       Render, BuildMap,     sdk::LastError};
 
 }  // namespace
 
-// The only exported symbol.
+// The only exported symbol. The name must match the file name
+// libnerfvins_renderer_checker.so.
 extern "C" NV_PLUGIN_EXPORT int nerfvins_plugin_v1(nv_plugin_v1* out) {
-  nv_plugin_v1 info{};
-  info.struct_size = sizeof(info);
-  info.abi_major = NV_ABI_MAJOR;
-  info.abi_minor = NV_ABI_MINOR;
-  info.kind = NV_KIND_RENDERER;
-  info.name = "checker";  // must match the file name libnerfvins_renderer_checker.so
-  info.version = "1.0.0";
-  info.description = "example: an infinite checkerboard floor (examples/plugin_minimal)";
-  info.renderer = &kVtable;
-  info.descriptor = nullptr;
-  return sdk::FillPluginInfo(out, info);
+  return sdk::FillPluginInfo(
+      out, sdk::RendererPluginInfo(
+               "checker", "1.0.0",
+               "example: an infinite checkerboard floor (examples/plugin_minimal)", &kVtable));
 }

@@ -12,6 +12,7 @@
 
 #include "nerfvins/plugin_abi.h"
 #include "nerfvins/plugin_helpers.hpp"
+#include "nerfvins/sdk/abi_conversions.h"
 #include "plugins/descriptor_opencv/opencv_features.h"
 
 #ifndef NERFVINS_CV_ALGORITHM
@@ -23,10 +24,12 @@ namespace {
 
 constexpr const char* kName = NERFVINS_CV_ALGORITHM;
 constexpr const char* kVersion = "1.0.0";
+constexpr const char* kDescription =
+    "OpenCV " NERFVINS_CV_ALGORITHM
+    " keypoints + descriptors (cv::Feature2D), strongest "
+    "max_features by response; YAML config of the OpenCV parameters (README.md)";
 
-void ThrowIfError(const Status& s) {
-  if (!s.ok()) sdk::Fail(static_cast<nv_status>(static_cast<int>(s.code())), s.message());
-}
+using sdk::ThrowIfError;
 
 Algorithm PluginAlgorithm() {
   Result<Algorithm> a = ParseAlgorithm(kName);
@@ -61,8 +64,6 @@ nv_status Create(const char* config_yaml, void** out_handle) {
   });
 }
 
-void Destroy(void* handle) { sdk::Destroy(handle); }
-
 nv_status Configure(void* handle, const char* config_yaml) {
   return sdk::Call<Instance>(handle, [&](Instance& self) {
     self.extractor = MakeExtractor(self.extractor->options(), config_yaml);
@@ -83,23 +84,12 @@ nv_status DetectDescribe(void* handle, const nv_image* image, const nv_image* ma
       gray = self.gray;
     }
     cv::Mat mask_view;
-    if (mask != nullptr) {
-      const nv_image& m = sdk::CheckImage(mask, "mask", 1u << NV_PIXEL_GRAY8);
-      if (m.width != img.width || m.height != img.height)
-        sdk::Fail(NV_ERR_INVALID_ARGUMENT, "mask is " + std::to_string(m.width) + "x" +
-                                               std::to_string(m.height) + ", the image " +
-                                               std::to_string(img.width) + "x" +
-                                               std::to_string(img.height));
-      mask_view = cv::Mat(m.height, m.width, CV_8UC1, const_cast<uint8_t*>(m.data),
-                          static_cast<size_t>(m.stride));
-    }
+    if (const nv_image* m = sdk::CheckMask(mask, img))
+      mask_view = cv::Mat(m->height, m->width, CV_8UC1, const_cast<uint8_t*>(m->data),
+                          static_cast<size_t>(m->stride));
     Result<Features> f = self.extractor->Extract(gray, mask_view, max_features);
     if (!f.ok()) ThrowIfError(f.status());
-    self.keypoints.resize(f->keypoints.size());
-    for (size_t i = 0; i < f->keypoints.size(); ++i) {
-      const cv::KeyPoint& k = f->keypoints[i];
-      self.keypoints[i] = {k.pt.x, k.pt.y, k.size, k.angle, k.response, k.octave};
-    }
+    sdk::ToNvKeypoints(f->keypoints, &self.keypoints);
     self.descriptors = f->descriptors.isContinuous() ? f->descriptors : f->descriptors.clone();
     out->count = static_cast<int32_t>(self.keypoints.size());
     out->keypoints = self.keypoints.empty() ? nullptr : self.keypoints.data();
@@ -110,25 +100,15 @@ nv_status DetectDescribe(void* handle, const nv_image* image, const nv_image* ma
   });
 }
 
-const char* LastError(void* handle) { return sdk::LastError(handle); }
-
-const nv_descriptor_vtable_v1 kVtable = {Create, Destroy, Configure, DetectDescribe, LastError};
+const nv_descriptor_vtable_v1 kVtable = {Create, sdk::Destroy, Configure, DetectDescribe,
+                                         sdk::LastError};
 
 }  // namespace
 }  // namespace nerfvins::cvfeatures
 
 extern "C" NV_PLUGIN_EXPORT int nerfvins_plugin_v1(nv_plugin_v1* out) {
-  nv_plugin_v1 info{};
-  info.struct_size = sizeof(info);
-  info.abi_major = NV_ABI_MAJOR;
-  info.abi_minor = NV_ABI_MINOR;
-  info.kind = NV_KIND_DESCRIPTOR;
-  info.name = nerfvins::cvfeatures::kName;
-  info.version = nerfvins::cvfeatures::kVersion;
-  info.description = "OpenCV " NERFVINS_CV_ALGORITHM
-                     " keypoints + descriptors (cv::Feature2D), strongest "
-                     "max_features by response; YAML config of the OpenCV parameters (README.md)";
-  info.renderer = nullptr;
-  info.descriptor = &nerfvins::cvfeatures::kVtable;
-  return nerfvins::sdk::FillPluginInfo(out, info);
+  namespace self = nerfvins::cvfeatures;
+  return nerfvins::sdk::FillPluginInfo(
+      out, nerfvins::sdk::DescriptorPluginInfo(self::kName, self::kVersion, self::kDescription,
+                                               &self::kVtable));
 }

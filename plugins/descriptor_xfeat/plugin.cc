@@ -9,6 +9,7 @@
 
 #include "nerfvins/plugin_abi.h"
 #include "nerfvins/plugin_helpers.hpp"
+#include "nerfvins/sdk/abi_conversions.h"
 #include "plugins/descriptor_xfeat/xfeat_extractor.h"
 
 namespace nerfvins::xfeat {
@@ -16,10 +17,11 @@ namespace {
 
 constexpr const char* kName = "xfeat";
 constexpr const char* kVersion = "1.0.0";
+constexpr const char* kDescription =
+    "XFeat learned keypoints + 64-float descriptors (Potje et al. 2024) through OpenCV DNN; "
+    "ONNX weights given by path (config key 'model')";
 
-void ThrowIfError(const Status& s) {
-  if (!s.ok()) sdk::Fail(static_cast<nv_status>(static_cast<int>(s.code())), s.message());
-}
+using sdk::ThrowIfError;
 
 struct Instance : sdk::InstanceBase {
   std::unique_ptr<XfeatExtractor> extractor;
@@ -44,8 +46,6 @@ nv_status Create(const char* config_yaml, void** out_handle) {
   });
 }
 
-void Destroy(void* handle) { sdk::Destroy(handle); }
-
 nv_status Configure(void* handle, const char* config_yaml) {
   return sdk::Call<Instance>(handle, [&](Instance& self) {
     sdk::CheckNotNull(config_yaml, "config_yaml");
@@ -65,23 +65,12 @@ nv_status DetectDescribe(void* handle, const nv_image* image, const nv_image* ma
     const cv::Mat view(img.height, img.width, img.format == NV_PIXEL_RGB8 ? CV_8UC3 : CV_8UC1,
                        const_cast<uint8_t*>(img.data), static_cast<size_t>(img.stride));
     cv::Mat mask_view;
-    if (mask != nullptr) {
-      const nv_image& m = sdk::CheckImage(mask, "mask", 1u << NV_PIXEL_GRAY8);
-      if (m.width != img.width || m.height != img.height)
-        sdk::Fail(NV_ERR_INVALID_ARGUMENT, "mask is " + std::to_string(m.width) + "x" +
-                                               std::to_string(m.height) + ", the image " +
-                                               std::to_string(img.width) + "x" +
-                                               std::to_string(img.height));
-      mask_view = cv::Mat(m.height, m.width, CV_8UC1, const_cast<uint8_t*>(m.data),
-                          static_cast<size_t>(m.stride));
-    }
+    if (const nv_image* m = sdk::CheckMask(mask, img))
+      mask_view = cv::Mat(m->height, m->width, CV_8UC1, const_cast<uint8_t*>(m->data),
+                          static_cast<size_t>(m->stride));
     Result<XfeatFeatures> f = self.extractor->Extract(view, mask_view, max_features);
     if (!f.ok()) ThrowIfError(f.status());
-    self.keypoints.resize(f->keypoints.size());
-    for (size_t i = 0; i < f->keypoints.size(); ++i) {
-      const cv::KeyPoint& k = f->keypoints[i];
-      self.keypoints[i] = {k.pt.x, k.pt.y, k.size, k.angle, k.response, k.octave};
-    }
+    sdk::ToNvKeypoints(f->keypoints, &self.keypoints);
     self.descriptors = f->descriptors;
     out->count = static_cast<int32_t>(self.keypoints.size());
     out->keypoints = self.keypoints.empty() ? nullptr : self.keypoints.data();
@@ -92,25 +81,15 @@ nv_status DetectDescribe(void* handle, const nv_image* image, const nv_image* ma
   });
 }
 
-const char* LastError(void* handle) { return sdk::LastError(handle); }
-
-const nv_descriptor_vtable_v1 kVtable = {Create, Destroy, Configure, DetectDescribe, LastError};
+const nv_descriptor_vtable_v1 kVtable = {Create, sdk::Destroy, Configure, DetectDescribe,
+                                         sdk::LastError};
 
 }  // namespace
 }  // namespace nerfvins::xfeat
 
 extern "C" NV_PLUGIN_EXPORT int nerfvins_plugin_v1(nv_plugin_v1* out) {
-  nv_plugin_v1 info{};
-  info.struct_size = sizeof(info);
-  info.abi_major = NV_ABI_MAJOR;
-  info.abi_minor = NV_ABI_MINOR;
-  info.kind = NV_KIND_DESCRIPTOR;
-  info.name = nerfvins::xfeat::kName;
-  info.version = nerfvins::xfeat::kVersion;
-  info.description =
-      "XFeat learned keypoints + 64-float descriptors (Potje et al. 2024) through OpenCV DNN; "
-      "ONNX weights given by path (config key 'model')";
-  info.renderer = nullptr;
-  info.descriptor = &nerfvins::xfeat::kVtable;
-  return nerfvins::sdk::FillPluginInfo(out, info);
+  namespace self = nerfvins::xfeat;
+  return nerfvins::sdk::FillPluginInfo(
+      out, nerfvins::sdk::DescriptorPluginInfo(self::kName, self::kVersion, self::kDescription,
+                                               &self::kVtable));
 }

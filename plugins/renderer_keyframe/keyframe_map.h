@@ -1,13 +1,8 @@
 // The keyframe-baseline "map": the keyframes of a map folder themselves
-// (docs/MAP_FORMAT.md: transforms.json + images/). Rendering a pose returns
-// the stored keyframe that best matches it, the classical baseline the
-// NeRF-VINS paper compares its radiance-field renderer against.
-//
-// transforms.json (instant-ngp / nerfstudio convention):
-//   transform_matrix = T_map_cam * diag(1, -1, -1, 1)   (camera-to-map, OpenGL axes)
-// so T_map_cam (OpenCV axes: x right, y down, z forward) = transform_matrix *
-// diag(1, -1, -1, 1). Intrinsics at the top level (camera_model, fl_x, fl_y,
-// cx, cy, w, h, k1 k2 p1 p2 | k1 k2 k3 k4), each overridable per frame.
+// (docs/MAP_FORMAT.md: transforms.json + images/, read by the SDK's map folder
+// library, nerfvins/sdk/map_folder.h). Rendering a pose returns the stored
+// keyframe that best matches it, the classical baseline the NeRF-VINS paper
+// compares its radiance-field renderer against.
 //
 // Selection score of keyframe k for an asked pose T_map_render (smaller is
 // better):
@@ -31,6 +26,7 @@ namespace nerfvins::keyframe {
 
 struct Keyframe {
   int index = 0;             ///< position in transforms.json's frames
+  std::string what;          ///< "<map>/transforms.json: frames[i]" (for messages)
   std::string file_path;     ///< as written (relative to the map folder)
   std::string image_path;    ///< absolute / resolved path
   int64_t timestamp_ns = 0;  ///< 0 if absent
@@ -43,16 +39,11 @@ struct KeyframeMap {
   std::vector<Keyframe> keyframes;
 };
 
-/// Reads <map_dir>/transforms.json and checks that every image file exists
-/// (images are not decoded). Errors name the file and the JSON key path
-/// ("transforms.json: frames[3].transform_matrix: rotation is not orthonormal").
+/// Reads <map_dir>/transforms.json (map::ReadTransformsJson) and checks that
+/// every image file exists (map::CheckKeyframeImages; images are not
+/// decoded). NOT_FOUND for a missing folder; the reader's errors otherwise
+/// (they name the file and the JSON key path).
 Result<KeyframeMap> LoadKeyframeMap(const std::string& map_dir);
-
-/// OpenGL camera-to-map matrix (transforms.json) -> T_map_cam, and back.
-/// FromTransformMatrix fails unless the rotation block is orthonormal with
-/// det +1 (within 1e-6) and the last row is (0, 0, 0, 1).
-Result<SE3d> FromTransformMatrix(const Mat4& transform_matrix);
-Mat4 ToTransformMatrix(const SE3d& T_map_cam);
 
 struct SelectionWeights {
   double translation_weight = 1.0;  ///< per metre
@@ -73,7 +64,7 @@ Selection SelectKeyframe(const std::vector<Keyframe>& keyframes, const SE3d& T_m
                          const SelectionWeights& weights);
 
 /// Decodes a keyframe's image as CV_8UC3 R,G,B and checks its size against
-/// the keyframe camera (DATA_LOSS naming the file otherwise).
+/// the keyframe camera (map::ReadKeyframeRgb: DATA_LOSS naming the file).
 Result<cv::Mat> LoadKeyframeImage(const Keyframe& keyframe);
 
 }  // namespace nerfvins::keyframe

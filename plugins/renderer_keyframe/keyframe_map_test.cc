@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "nerfvins/sdk/map_folder.h"
 #include "plugins/renderer_keyframe/keyframe_options.h"
 #include "tests/testkit/testkit.h"
 
@@ -44,37 +45,13 @@ std::string WriteMap(const std::string& tag, const std::vector<SE3d>& poses, jso
     cv::imwrite(dir + "/" + name,
                 cv::Mat(30, 40, CV_8UC3, cv::Scalar(static_cast<double>(i), 0, 0)));
     root["frames"].push_back({{"file_path", name},
-                              {"transform_matrix", MatrixJson(ToTransformMatrix(poses[i]))},
+                              {"transform_matrix", MatrixJson(map::GlMatrixFromPose(poses[i]))},
                               {"timestamp_ns", static_cast<int64_t>(1000 + i)},
                               {"index", i}});
   }
   for (auto& [k, v] : extra.items()) root[k] = v;
   std::ofstream(dir + "/transforms.json") << root.dump(2);
   return dir;
-}
-
-TEST(TransformMatrix, OpenGlConventionAndRoundTrip) {
-  // Identity T_map_cam (camera looks along +z_map, y down): OpenGL axes are
-  // x right, y up, z backwards, so transform_matrix = diag(1, -1, -1, 1).
-  const Mat4 M = ToTransformMatrix(SE3d());
-  EXPECT_MATRIX_NEAR(M, Mat4(Vec4(1, -1, -1, 1).asDiagonal()), 0.0);
-  const SE3d T(ExpQuat(Vec3(0.3, -1.2, 2.0)), Vec3(1.5, -2.0, 0.7));
-  auto back = FromTransformMatrix(ToTransformMatrix(T));
-  ASSERT_TRUE(back.ok());
-  EXPECT_TRUE(back->isApprox(T, 1e-12));
-  // The OpenGL -z column is the OpenCV optical axis.
-  const Mat4 G = ToTransformMatrix(T);
-  EXPECT_MATRIX_NEAR(Vec3(-G.block<3, 1>(0, 2)), Vec3(T.R().col(2)), 1e-12);
-
-  Mat4 bad = G;
-  bad(0, 0) *= 1.01;
-  EXPECT_FALSE(FromTransformMatrix(bad).ok());
-  bad = G;
-  bad(3, 0) = 0.5;
-  EXPECT_FALSE(FromTransformMatrix(bad).ok());
-  Mat4 mirror = G;
-  mirror.col(0) *= -1.0;  // det -1
-  EXPECT_FALSE(FromTransformMatrix(mirror).ok());
 }
 
 std::vector<Keyframe> Keyframes(const std::vector<SE3d>& poses) {
@@ -179,29 +156,29 @@ TEST(LoadKeyframeMap, ErrorsNameTheFileAndKey) {
     std::string raw;  // written instead of the JSON when non-empty
     std::string expect;
   };
+  // The SDK's reader (plugins/sdk/src/map_folder_test.cc has every message);
+  // here: they reach the renderer naming the file and the key path.
+  const std::string file = dir + "/transforms.json";
   const std::vector<Case> cases = {
-      {nullptr, "{ not json", "is not valid JSON"},
-      {[](json& j) { j.erase("frames"); }, "", "'frames' (a list) is missing"},
-      {[](json& j) { j["frames"] = json::array(); }, "", "'frames' is empty"},
+      {nullptr, "{ not json", file + ": invalid JSON"},
+      {[](json& j) { j.erase("frames"); }, "",
+       file + ": frames: missing (a list of the keyframes)"},
+      {[](json& j) { j["frames"] = json::array(); }, "", file + ": frames: empty"},
       {[](json& j) { j["frames"][1]["transform_matrix"][0][0] = 3.0; }, "",
-       "frames[1]: transform_matrix: the rotation is not orthonormal"},
-      {[](json& j) {
-         j["frames"][1]["transform_matrix"] = {1, 2, 3, 4};
-       },
-       "", "frames[1].transform_matrix[0]: expected 4 numbers"},
+       file + ": frames[1]: transform_matrix: the rotation block is not orthonormal"},
       {[](json& j) {
          j["frames"][1]["transform_matrix"] = {1, 2, 3};
        },
-       "", "frames[1].transform_matrix: expected 4 rows of 4 numbers"},
+       "", file + ": frames[1].transform_matrix: expected 4 rows of 4 numbers"},
       {[](json& j) { j["frames"][0]["file_path"] = "images/missing.png"; }, "",
-       "frames[0].file_path: image"},
+       file + ": frames[0].file_path: image '" + dir + "/images/missing.png' not found"},
       {[](json& j) { j.erase("fl_x"); }, "", "needs w, h and fl_x"},
-      {[](json& j) { j["fl_x"] = "thirty"; }, "", "fl_x: expected a number"},
+      {[](json& j) { j["fl_x"] = "thirty"; }, "", file + ": fl_x: expected a number"},
       {[](json& j) { j["camera_model"] = "EQUIRECTANGULAR"; }, "",
-       "camera_model 'EQUIRECTANGULAR'"},
-      {[](json& j) { j["fl_x"] = -3.0; }, "", "transforms.json: frames[0]"},
+       file + ": camera_model: 'EQUIRECTANGULAR' is not supported"},
+      {[](json& j) { j["fl_x"] = -3.0; }, "", file + ": camera.fx must be finite and > 0"},
       {[](json& j) { j["frames"][0]["timestamp_ns"] = 1.5; }, "",
-       "timestamp_ns: expected an integer"},
+       file + ": frames[0].timestamp_ns: expected an integer"},
   };
   for (const Case& c : cases) {
     if (!c.raw.empty()) {

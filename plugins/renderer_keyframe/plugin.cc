@@ -15,6 +15,7 @@
 
 #include "nerfvins/plugin_abi.h"
 #include "nerfvins/plugin_helpers.hpp"
+#include "nerfvins/sdk/abi_conversions.h"
 #include "nerfvins/sdk/camera.h"
 #include "plugins/renderer_keyframe/keyframe_map.h"
 #include "plugins/renderer_keyframe/keyframe_options.h"
@@ -24,51 +25,13 @@ namespace {
 
 constexpr const char* kName = "keyframe";
 constexpr const char* kVersion = "1.0.0";
+constexpr const char* kDescription =
+    "Keyframe baseline: returns the stored keyframe nearest to the asked pose (distance + "
+    "optical-axis angle score), resized to the asked size, with the keyframe's own pose; no "
+    "depth";
 constexpr int64_t kMaxPixels = 64ll << 20;  // 64 Mpx per render
 
-void ThrowIfError(const Status& s) {
-  if (!s.ok()) sdk::Fail(static_cast<nv_status>(static_cast<int>(s.code())), s.message());
-}
-
-Camera ToCamera(const nv_camera& c) {
-  DistortionModel model = DistortionModel::kNone;
-  if (c.distortion_model == NV_DISTORTION_RADTAN) model = DistortionModel::kRadtan;
-  if (c.distortion_model == NV_DISTORTION_EQUIDISTANT) model = DistortionModel::kEquidistant;
-  Result<Camera> cam =
-      Camera::Create(c.width, c.height, c.fx, c.fy, c.cx, c.cy, model,
-                     Vec4(c.distortion[0], c.distortion[1], c.distortion[2], c.distortion[3]));
-  if (!cam.ok()) sdk::Fail(NV_ERR_INVALID_ARGUMENT, "camera: " + cam.status().message());
-  return *cam;
-}
-
-nv_camera ToNv(const Camera& c) {
-  nv_camera n{};
-  n.width = c.width();
-  n.height = c.height();
-  n.fx = c.fx();
-  n.fy = c.fy();
-  n.cx = c.cx();
-  n.cy = c.cy();
-  n.distortion_model = c.model() == DistortionModel::kRadtan        ? NV_DISTORTION_RADTAN
-                       : c.model() == DistortionModel::kEquidistant ? NV_DISTORTION_EQUIDISTANT
-                                                                    : NV_DISTORTION_NONE;
-  const Vec4 d = c.distortion();
-  for (int i = 0; i < 4; ++i) n.distortion[i] = d[i];
-  return n;
-}
-
-nv_pose ToNv(const SE3d& T) {
-  nv_pose p{};
-  const Quat q = T.q().normalized();
-  p.qx = q.x();
-  p.qy = q.y();
-  p.qz = q.z();
-  p.qw = q.w();
-  p.tx = T.p().x();
-  p.ty = T.p().y();
-  p.tz = T.p().z();
-  return p;
-}
+using sdk::ThrowIfError;
 
 struct CachedImage {
   int keyframe = -1;
@@ -155,8 +118,6 @@ nv_status Create(const char* config_yaml, void** out_handle) {
   });
 }
 
-void Destroy(void* handle) { sdk::Destroy(handle); }
-
 nv_status Configure(void* handle, const char* config_yaml) {
   return sdk::Call<KeyframeRenderer>(
       handle, [&](KeyframeRenderer& self) { ApplyConfig(self, config_yaml); });
@@ -176,16 +137,15 @@ nv_status Render(void* handle, const nv_pose* T_map_render, const nv_camera* cam
                  nv_render_result* out) {
   return sdk::Call<KeyframeRenderer>(handle, [&](KeyframeRenderer& self) {
     sdk::CheckNotNull(out, "out");
-    const nv_pose pose = sdk::CheckPose(T_map_render, "T_map_render");
-    const nv_camera& cam = sdk::CheckCamera(camera, "camera");
-    ToCamera(cam);  // full validation
-    if (static_cast<int64_t>(cam.width) * cam.height > kMaxPixels)
-      sdk::Fail(NV_ERR_RESOURCE_EXHAUSTED, "camera: " + std::to_string(cam.width) + "x" +
-                                               std::to_string(cam.height) + " exceeds 64 Mpx");
+    const SE3d T = sdk::PoseArg(T_map_render, "T_map_render");
+    const Camera asked = sdk::CameraArg(camera, "camera");
+    const int width = asked.width(), height = asked.height();
+    if (static_cast<int64_t>(width) * height > kMaxPixels)
+      sdk::Fail(NV_ERR_RESOURCE_EXHAUSTED, "camera: " + std::to_string(width) + "x" +
+                                               std::to_string(height) + " exceeds 64 Mpx");
     if (!self.map)
       sdk::Fail(NV_ERR_FAILED_PRECONDITION,
                 "no map loaded: call load_map(map_dir) or set map_dir in the config");
-    const SE3d T(QuatFromXYZW(pose.qx, pose.qy, pose.qz, pose.qw), Vec3(pose.tx, pose.ty, pose.tz));
     const Selection sel = SelectKeyframe(self.map->keyframes, T, self.options.selection);
     if (sel.keyframe < 0)
       sdk::Fail(
@@ -199,13 +159,13 @@ nv_status Render(void* handle, const nv_pose* T_map_render, const nv_camera* cam
     const Keyframe& kf = self.map->keyframes[sel.keyframe];
     const cv::Mat& img = Image(self, sel.keyframe);
     Camera used = kf.camera;
-    if (cam.width == img.cols && cam.height == img.rows) {
+    if (width == img.cols && height == img.rows) {
       img.copyTo(self.out_rgb);
     } else {
-      const bool shrinking = cam.width < img.cols || cam.height < img.rows;
-      cv::resize(img, self.out_rgb, cv::Size(cam.width, cam.height), 0, 0,
+      const bool shrinking = width < img.cols || height < img.rows;
+      cv::resize(img, self.out_rgb, cv::Size(width, height), 0, 0,
                  Interpolation(self.options.interpolation, shrinking));
-      used = kf.camera.Resized(cam.width, cam.height);
+      used = kf.camera.Resized(width, height);
     }
     if (!self.out_rgb.isContinuous()) self.out_rgb = self.out_rgb.clone();
     std::memset(out, 0, sizeof(*out));
@@ -213,14 +173,9 @@ nv_status Render(void* handle, const nv_pose* T_map_render, const nv_camera* cam
     out->height = self.out_rgb.rows;
     out->rgb = self.out_rgb.data;
     out->depth = nullptr;
-    out->T_map_rendered = ToNv(kf.T_map_cam);
-    out->camera = ToNv(used);
+    out->T_map_rendered = ToNvPose(kf.T_map_cam);
+    out->camera = ToNvCamera(used);
   });
-}
-
-std::string& BuildMetrics() {
-  thread_local std::string metrics;
-  return metrics;
 }
 
 nv_status BuildMap(const nv_build_request* request, const char** out_metrics_yaml) {
@@ -276,33 +231,20 @@ nv_status BuildMap(const nv_build_request* request, const char** out_metrics_yam
     e << YAML::Key << "keyframe_spacing_median_m" << YAML::Value << sorted[n / 2];
     e << YAML::Key << "keyframe_spacing_max_m" << YAML::Value << sorted.back();
     e << YAML::EndMap;
-    BuildMetrics() = std::string(e.c_str()) + "\n";
-    *out_metrics_yaml = BuildMetrics().c_str();
+    sdk::SetBuildMetrics(std::string(e.c_str()) + "\n", out_metrics_yaml);
     progress.ReportOrThrow(1.0, "checked " + std::to_string(n) + " keyframes (nothing to train)");
   });
 }
 
-const char* LastError(void* handle) { return sdk::LastError(handle); }
-
-const nv_renderer_vtable_v1 kVtable = {Create, Destroy,  Configure, LoadMap,
-                                       Render, BuildMap, LastError};
+const nv_renderer_vtable_v1 kVtable = {Create, sdk::Destroy, Configure,     LoadMap,
+                                       Render, BuildMap,     sdk::LastError};
 
 }  // namespace
 }  // namespace nerfvins::keyframe
 
 extern "C" NV_PLUGIN_EXPORT int nerfvins_plugin_v1(nv_plugin_v1* out) {
-  nv_plugin_v1 info{};
-  info.struct_size = sizeof(info);
-  info.abi_major = NV_ABI_MAJOR;
-  info.abi_minor = NV_ABI_MINOR;
-  info.kind = NV_KIND_RENDERER;
-  info.name = nerfvins::keyframe::kName;
-  info.version = nerfvins::keyframe::kVersion;
-  info.description =
-      "Keyframe baseline: returns the stored keyframe nearest to the asked pose (distance + "
-      "optical-axis angle score), resized to the asked size, with the keyframe's own pose; no "
-      "depth";
-  info.renderer = &nerfvins::keyframe::kVtable;
-  info.descriptor = nullptr;
-  return nerfvins::sdk::FillPluginInfo(out, info);
+  namespace kf = nerfvins::keyframe;
+  return nerfvins::sdk::FillPluginInfo(
+      out,
+      nerfvins::sdk::RendererPluginInfo(kf::kName, kf::kVersion, kf::kDescription, &kf::kVtable));
 }

@@ -9,7 +9,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "plugins/renderer_keyframe/keyframe_map.h"
+#include "nerfvins/sdk/map_folder.h"
 #include "server/plugin_host/conversions.h"
 #include "server/plugin_host/plugin_host.h"
 #include "tests/testkit/plugin_contract.h"
@@ -70,7 +70,7 @@ std::string WriteMap(const std::string& tag, int n) {
     char name[32];
     std::snprintf(name, sizeof(name), "images/%06d.png", i);
     cv::imwrite(dir + "/" + name, bgr);
-    const Mat4 M = keyframe::ToTransformMatrix(CirclePose(i, n));
+    const Mat4 M = map::GlMatrixFromPose(CirclePose(i, n));
     json rows = json::array();
     for (int r = 0; r < 4; ++r) rows.push_back({M(r, 0), M(r, 1), M(r, 2), M(r, 3)});
     root["frames"].push_back({{"file_path", name},

@@ -4,7 +4,7 @@
 # plugin and the unit tests share it; the plugin exports only its entry point
 # (--exclude-libs keeps the symbols of the static libraries it links hidden).
 add_library(nerfvins_renderer_mesh_core STATIC
-  mesh_options.cc obj_loader.cc rasterizer.cc scene.cc texture.cc thread_pool.cc)
+  mesh_options.cc obj_loader.cc rasterizer.cc scene.cc texture.cc)
 set_target_properties(nerfvins_renderer_mesh_core PROPERTIES
   CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
 target_include_directories(nerfvins_renderer_mesh_core PUBLIC ${PROJECT_SOURCE_DIR})
@@ -38,9 +38,12 @@ if(TARGET plugin_host_test)
   add_dependencies(plugin_host_test nerfvins_renderer_mesh)
 endif()
 
+# Through the plugin's C ABI (dlopen), with the SDK only.
 nerfvins_add_bench(bench_renderer_mesh
   SOURCES bench_renderer_mesh.cc
-  DEPS NerfVins::plugin_host nerfvins_renderer_mesh_testscene)
+  DEPS NerfVins::sdk nerfvins_renderer_mesh_testscene ${CMAKE_DL_LIBS})
 if(TARGET bench_renderer_mesh)
   add_dependencies(bench_renderer_mesh nerfvins_renderer_mesh)
+  target_compile_definitions(bench_renderer_mesh PRIVATE
+    NERFVINS_MESH_PLUGIN="$<TARGET_FILE:nerfvins_renderer_mesh>")
 endif()

@@ -1,5 +1,7 @@
-// Benchmark of the mesh renderer plugin through the plugin host: median
-// milliseconds per 424x240 frame (D455 radtan calibration scaled by 0.5).
+// Benchmark of the mesh renderer plugin through its C ABI (dlopen of the
+// built libnerfvins_renderer_mesh.so and its vtable, as a host calls it):
+// median milliseconds per 424x240 frame (D455 radtan calibration scaled by
+// 0.5). Only the SDK is used (nerfvins/sdk/abi_conversions.h).
 //
 // Scene: $NERFVINS_BENCH_SCENE_DIR (a scene folder with scene.yaml, e.g. the
 // simulator's AR-table scene) if set; otherwise a generated room + table +
@@ -10,6 +12,7 @@
 //   bench_renderer_mesh                               # threads = 1, 2
 //   NERFVINS_BENCH_SCENE_DIR=/path/scene bench_renderer_mesh
 #include <benchmark/benchmark.h>
+#include <dlfcn.h>
 #include <unistd.h>
 
 #include <algorithm>
@@ -18,8 +21,9 @@
 #include <filesystem>
 #include <iostream>
 
+#include "nerfvins/plugin_abi.h"
+#include "nerfvins/sdk/abi_conversions.h"
 #include "plugins/renderer_mesh/test_scene.h"
-#include "server/plugin_host/plugin_host.h"
 
 namespace nerfvins {
 namespace {
@@ -70,24 +74,50 @@ std::vector<SE3d> OrbitPoses(int n) {
   return poses;
 }
 
+/// The plugin's renderer vtable (the library stays loaded for the process).
+const nv_renderer_vtable_v1* MeshVtable(std::string* error) {
+  static void* lib = dlopen(NERFVINS_MESH_PLUGIN, RTLD_NOW | RTLD_LOCAL);
+  if (lib == nullptr) {
+    *error = std::string("dlopen ") + NERFVINS_MESH_PLUGIN + ": " + dlerror();
+    return nullptr;
+  }
+  auto entry = reinterpret_cast<nv_plugin_entry_v1_fn>(dlsym(lib, NV_PLUGIN_ENTRY_V1));
+  nv_plugin_v1 info{};
+  info.struct_size = sizeof(info);
+  if (entry == nullptr || entry(&info) != 0 || info.renderer == nullptr) {
+    *error = std::string(NERFVINS_MESH_PLUGIN) + " is not a renderer plugin";
+    return nullptr;
+  }
+  return info.renderer;
+}
+
 void BM_RenderMesh424x240(benchmark::State& state) {
   const int threads = static_cast<int>(state.range(0));
   if (SceneDir().empty()) {
     state.SkipWithError("no scene");
     return;
   }
-  PluginHost host;
-  Result<std::unique_ptr<PluginRenderer>> renderer = host.CreateRenderer(
-      "mesh", "scene_dir: " + SceneDir() + "\nthreads: " + std::to_string(threads) + "\n");
-  if (!renderer.ok()) {
-    state.SkipWithError(renderer.status().ToString().c_str());
+  std::string error;
+  const nv_renderer_vtable_v1* vt = MeshVtable(&error);
+  if (vt == nullptr) {
+    state.SkipWithError(error.c_str());
     return;
   }
-  const Camera cam = D455Half();
-  const std::vector<SE3d> poses = OrbitPoses(72);
+  const std::string config =
+      "scene_dir: " + SceneDir() + "\nthreads: " + std::to_string(threads) + "\n";
+  void* handle = nullptr;
+  if (vt->create(config.c_str(), &handle) != NV_OK) {
+    state.SkipWithError(vt->last_error(nullptr));
+    return;
+  }
+  const nv_camera cam = ToNvCamera(D455Half());
+  std::vector<nv_pose> poses;
+  for (const SE3d& T : OrbitPoses(72)) poses.push_back(ToNvPose(T));
+  nv_render_result out{};
   const auto t0 = std::chrono::steady_clock::now();
-  if (!(*renderer)->Render(poses[0], cam).ok()) {  // first frame builds the camera ray cache
-    state.SkipWithError("render failed");
+  if (vt->render(handle, &poses[0], &cam, &out) != NV_OK) {  // builds the camera ray cache
+    state.SkipWithError(vt->last_error(handle));
+    vt->destroy(handle);
     return;
   }
   const double first_ms =
@@ -96,15 +126,16 @@ void BM_RenderMesh424x240(benchmark::State& state) {
   size_t i = 0;
   for (auto _ : state) {
     const auto a = std::chrono::steady_clock::now();
-    Result<RenderedView> v = (*renderer)->Render(poses[i++ % poses.size()], cam);
+    const nv_status rc = vt->render(handle, &poses[i++ % poses.size()], &cam, &out);
     const auto b = std::chrono::steady_clock::now();
-    if (!v.ok()) {
-      state.SkipWithError(v.status().ToString().c_str());
-      return;
+    if (rc != NV_OK) {
+      state.SkipWithError(vt->last_error(handle));
+      break;
     }
-    benchmark::DoNotOptimize(v->rgb.data);
+    benchmark::DoNotOptimize(out.rgb);
     ms.push_back(std::chrono::duration<double, std::milli>(b - a).count());
   }
+  vt->destroy(handle);
   std::sort(ms.begin(), ms.end());
   state.counters["median_ms"] = ms.empty() ? 0.0 : ms[ms.size() / 2];
   state.counters["p90_ms"] = ms.empty() ? 0.0 : ms[ms.size() * 9 / 10];

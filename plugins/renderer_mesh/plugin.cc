@@ -10,11 +10,12 @@
 
 #include "nerfvins/plugin_abi.h"
 #include "nerfvins/plugin_helpers.hpp"
+#include "nerfvins/sdk/abi_conversions.h"
 #include "nerfvins/sdk/camera.h"
+#include "nerfvins/sdk/thread_pool.h"
 #include "plugins/renderer_mesh/mesh_options.h"
 #include "plugins/renderer_mesh/rasterizer.h"
 #include "plugins/renderer_mesh/scene.h"
-#include "plugins/renderer_mesh/thread_pool.h"
 
 namespace fs = std::filesystem;
 
@@ -23,23 +24,12 @@ namespace {
 
 constexpr const char* kName = "mesh";
 constexpr const char* kVersion = "1.0.0";
+constexpr const char* kDescription =
+    "CPU rasterizer of textured triangle meshes (SCENE_FORMAT.md): exact lens distortion, "
+    "trilinear mipmapping, Lambertian shading, RGB + depth";
 constexpr int64_t kMaxPixels = 64ll << 20;  // 64 Mpx per render
 
-/// Throws the Status as an sdk::Error (same code numbers).
-void ThrowIfError(const Status& s) {
-  if (!s.ok()) sdk::Fail(static_cast<nv_status>(static_cast<int>(s.code())), s.message());
-}
-
-Camera ToCamera(const nv_camera& c) {
-  DistortionModel model = DistortionModel::kNone;
-  if (c.distortion_model == NV_DISTORTION_RADTAN) model = DistortionModel::kRadtan;
-  if (c.distortion_model == NV_DISTORTION_EQUIDISTANT) model = DistortionModel::kEquidistant;
-  Result<Camera> cam =
-      Camera::Create(c.width, c.height, c.fx, c.fy, c.cx, c.cy, model,
-                     Vec4(c.distortion[0], c.distortion[1], c.distortion[2], c.distortion[3]));
-  if (!cam.ok()) sdk::Fail(NV_ERR_INVALID_ARGUMENT, "camera: " + cam.status().message());
-  return *cam;
-}
+using sdk::ThrowIfError;
 
 std::shared_ptr<const Scene> LoadSceneOrThrow(const std::string& dir, const std::string& context) {
   Result<std::shared_ptr<const Scene>> s = LoadScene(dir);
@@ -80,8 +70,6 @@ nv_status Create(const char* config_yaml, void** out_handle) {
   });
 }
 
-void Destroy(void* handle) { sdk::Destroy(handle); }
-
 nv_status Configure(void* handle, const char* config_yaml) {
   return sdk::Call<MeshRenderer>(handle,
                                  [&](MeshRenderer& self) { ApplyConfig(self, config_yaml); });
@@ -100,17 +88,14 @@ nv_status Render(void* handle, const nv_pose* T_map_render, const nv_camera* cam
                  nv_render_result* out) {
   return sdk::Call<MeshRenderer>(handle, [&](MeshRenderer& self) {
     sdk::CheckNotNull(out, "out");
-    const nv_pose pose = sdk::CheckPose(T_map_render, "T_map_render");
-    const nv_camera& cam = sdk::CheckCamera(camera, "camera");
-    if (static_cast<int64_t>(cam.width) * cam.height > kMaxPixels)
-      sdk::Fail(NV_ERR_RESOURCE_EXHAUSTED, "camera: " + std::to_string(cam.width) + "x" +
-                                               std::to_string(cam.height) + " exceeds 64 Mpx");
+    const SE3d T_world_cam = sdk::PoseArg(T_map_render, "T_map_render");
+    const Camera model = sdk::CameraArg(camera, "camera");
+    if (static_cast<int64_t>(model.width()) * model.height() > kMaxPixels)
+      sdk::Fail(NV_ERR_RESOURCE_EXHAUSTED, "camera: " + std::to_string(model.width()) + "x" +
+                                               std::to_string(model.height()) + " exceeds 64 Mpx");
     if (!self.scene)
       sdk::Fail(NV_ERR_FAILED_PRECONDITION,
                 "no scene loaded: call load_map(map_dir) or set scene_dir in the config");
-    const Camera model = ToCamera(cam);
-    const SE3d T_world_cam(QuatFromXYZW(pose.qx, pose.qy, pose.qz, pose.qw),
-                           Vec3(pose.tx, pose.ty, pose.tz));
     RenderSettings settings;
     settings.near_m = self.options.near_m;
     settings.filter = self.options.texture_filter;
@@ -122,16 +107,9 @@ nv_status Render(void* handle, const nv_pose* T_map_render, const nv_camera* cam
     out->height = self.buffers.height;
     out->rgb = self.buffers.rgb.data();
     out->depth = self.buffers.depth.data();
-    out->T_map_rendered = pose;
-    out->camera = cam;
+    out->T_map_rendered = ToNvPose(T_world_cam);
+    out->camera = *camera;
   });
-}
-
-/// Metrics of the last successful build_map on this thread (ABI: valid until
-/// the next call).
-std::string& BuildMetrics() {
-  thread_local std::string metrics;
-  return metrics;
 }
 
 nv_status BuildMap(const nv_build_request* request, const char** out_metrics_yaml) {
@@ -215,31 +193,19 @@ nv_status BuildMap(const nv_build_request* request, const char** out_metrics_yam
     e << YAML::Key << "scene_files_copied" << YAML::Value << files.size();
     e << YAML::Key << "scene_bytes_copied" << YAML::Value << static_cast<uint64_t>(total_bytes);
     e << YAML::EndMap;
-    BuildMetrics() = std::string(e.c_str()) + "\n";
-    *out_metrics_yaml = BuildMetrics().c_str();
+    sdk::SetBuildMetrics(std::string(e.c_str()) + "\n", out_metrics_yaml);
   });
 }
 
-const char* LastError(void* handle) { return sdk::LastError(handle); }
-
-const nv_renderer_vtable_v1 kVtable = {Create, Destroy,  Configure, LoadMap,
-                                       Render, BuildMap, LastError};
+const nv_renderer_vtable_v1 kVtable = {Create, sdk::Destroy, Configure,     LoadMap,
+                                       Render, BuildMap,     sdk::LastError};
 
 }  // namespace
 }  // namespace nerfvins::mesh
 
 extern "C" NV_PLUGIN_EXPORT int nerfvins_plugin_v1(nv_plugin_v1* out) {
-  nv_plugin_v1 info{};
-  info.struct_size = sizeof(info);
-  info.abi_major = NV_ABI_MAJOR;
-  info.abi_minor = NV_ABI_MINOR;
-  info.kind = NV_KIND_RENDERER;
-  info.name = nerfvins::mesh::kName;
-  info.version = nerfvins::mesh::kVersion;
-  info.description =
-      "CPU rasterizer of textured triangle meshes (SCENE_FORMAT.md): exact lens distortion, "
-      "trilinear mipmapping, Lambertian shading, RGB + depth";
-  info.renderer = &nerfvins::mesh::kVtable;
-  info.descriptor = nullptr;
-  return nerfvins::sdk::FillPluginInfo(out, info);
+  namespace mesh = nerfvins::mesh;
+  return nerfvins::sdk::FillPluginInfo(
+      out, nerfvins::sdk::RendererPluginInfo(mesh::kName, mesh::kVersion, mesh::kDescription,
+                                             &mesh::kVtable));
 }

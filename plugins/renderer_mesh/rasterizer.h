@@ -38,9 +38,9 @@
 #include "nerfvins/sdk/camera.h"
 #include "nerfvins/sdk/lie.h"
 #include "nerfvins/sdk/status.h"
+#include "nerfvins/sdk/thread_pool.h"
 #include "plugins/renderer_mesh/scene.h"
 #include "plugins/renderer_mesh/texture.h"
-#include "plugins/renderer_mesh/thread_pool.h"
 
 namespace nerfvins::mesh {
 

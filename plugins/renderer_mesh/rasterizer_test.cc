@@ -1,12 +1,11 @@
-// Unit tests of the rendering core (no plugin boundary): thread pool, fast
-// log2, texture sampling, shading, near clipping, determinism, anti-aliasing.
+// Unit tests of the rendering core (no plugin boundary): fast log2, texture
+// sampling, shading, near clipping, determinism, anti-aliasing. (The thread
+// pool is the SDK's, tested in plugins/sdk/src/thread_pool_test.cc.)
 #include "plugins/renderer_mesh/rasterizer.h"
 
 #include <gtest/gtest.h>
 
-#include <atomic>
 #include <cmath>
-#include <stdexcept>
 
 #include "plugins/renderer_mesh/test_scene.h"
 #include "tests/testkit/testkit.h"
@@ -37,31 +36,6 @@ SE3d LookAt(const Vec3& p, const Vec3& target) {
   Mat3 R;
   R.col(0) = x, R.col(1) = y, R.col(2) = z;
   return SE3d(R, p);
-}
-
-TEST(ThreadPool, RunsEveryTaskOnceAndPropagatesExceptions) {
-  for (int threads : {1, 2, 4}) {
-    ThreadPool pool(threads);
-    EXPECT_EQ(pool.num_threads(), threads);
-    std::vector<std::atomic<int>> hits(1000);
-    for (int rep = 0; rep < 3; ++rep) {
-      pool.ParallelFor(1000, [&](int t, int thread) {
-        ASSERT_GE(thread, 0);
-        ASSERT_LT(thread, threads);
-        hits[t].fetch_add(1);
-      });
-    }
-    for (auto& h : hits) EXPECT_EQ(h.load(), 3);
-    EXPECT_THROW(pool.ParallelFor(100,
-                                  [&](int t, int) {
-                                    if (t == 37) throw std::runtime_error("task 37");
-                                  }),
-                 std::runtime_error);
-    // Still usable afterwards.
-    std::atomic<int> n{0};
-    pool.ParallelFor(10, [&](int, int) { n.fetch_add(1); });
-    EXPECT_EQ(n.load(), 10);
-  }
 }
 
 TEST(FastLog2, MatchesStdLog2) {

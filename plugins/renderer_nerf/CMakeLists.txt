@@ -6,17 +6,17 @@
 #   nerfvins-nerf                 CLI: synthetic scenes, LLFF conversion, train, render
 set(_nerf_core_sources
   baked_field.cc build_map.cc field_renderer.cc hash_grid.cc image_metrics.cc keyframes.cc mlp.cc model_file.cc
-  nerf_model.cc nerf_options.cc occupancy_grid.cc scene_space.cc simd_kernels.cc thread_pool.cc trainer.cc
+  nerf_model.cc nerf_options.cc occupancy_grid.cc scene_space.cc simd_kernels.cc trainer.cc
   volume_render.cc)
 nerfvins_add_library(renderer_nerf_core
   SOURCES ${_nerf_core_sources}
   PUBLIC_DEPS NerfVins::sdk Eigen3::Eigen opencv_core opencv_imgproc Threads::Threads
-  PRIVATE_DEPS opencv_imgcodecs nlohmann_json::nlohmann_json yaml-cpp)
+  PRIVATE_DEPS opencv_imgcodecs yaml-cpp)
 # Symbols of the core stay inside the plugin .so (only the entry point is exported).
 set_target_properties(nerfvins_renderer_nerf_core PROPERTIES
   CXX_VISIBILITY_PRESET hidden VISIBILITY_INLINES_HIDDEN ON)
 
-nerfvins_add_plugin(renderer_nerf SOURCES plugin.cc DEPS NerfVins::renderer_nerf_core yaml-cpp)
+nerfvins_add_plugin(renderer_nerf SOURCES plugin.cc DEPS NerfVins::renderer_nerf_core)
 target_include_directories(nerfvins_renderer_nerf PRIVATE ${PROJECT_SOURCE_DIR})
 target_link_options(nerfvins_renderer_nerf PRIVATE -Wl,--exclude-libs,ALL)
 

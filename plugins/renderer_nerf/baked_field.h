@@ -29,8 +29,8 @@
 #include <vector>
 
 #include "nerfvins/sdk/status.h"
+#include "nerfvins/sdk/thread_pool.h"
 #include "plugins/renderer_nerf/nerf_model.h"
-#include "plugins/renderer_nerf/thread_pool.h"
 
 namespace nerfvins::nerf {
 

@@ -29,10 +29,10 @@
 #include "nerfvins/sdk/camera.h"
 #include "nerfvins/sdk/lie.h"
 #include "nerfvins/sdk/status.h"
+#include "nerfvins/sdk/thread_pool.h"
 #include "plugins/renderer_nerf/keyframes.h"
 #include "plugins/renderer_nerf/nerf_model.h"
 #include "plugins/renderer_nerf/nerf_options.h"
-#include "plugins/renderer_nerf/thread_pool.h"
 
 namespace nerfvins::nerf {
 

@@ -1,11 +1,7 @@
-// Keyframes of a map folder: <map_dir>/transforms.json (docs/MAP_FORMAT.md)
-// and the images it references.
-//
-// transforms.json follows the instant-ngp / nerfstudio convention:
-// `transform_matrix` is camera-to-map with OpenGL camera axes, so
-//     T_map_cam (OpenCV axes) = transform_matrix * diag(1, -1, -1, 1).
-// Intrinsics (fl_x, fl_y, cx, cy, w, h, camera_model, k1 k2 p1 p2 | k1..k4)
-// are read at the top level and may be overridden per frame.
+// Keyframes of a map folder for training and evaluation: <map_dir>/transforms.json
+// (docs/MAP_FORMAT.md), read by the SDK's map folder library
+// (nerfvins/sdk/map_folder.h: instant-ngp / nerfstudio convention, per-frame
+// intrinsics over the top-level ones), and the images it references.
 #pragma once
 
 #include <Eigen/Core>
@@ -37,13 +33,18 @@ struct KeyframeSet {
   Vec3 scene_bounds_max = Vec3::Zero();
 };
 
-/// Reads <map_dir>/transforms.json and (if load_images) every image, checking
-/// that each image exists, decodes and has the size of its camera. Errors name
-/// the file and the JSON key ("transforms.json: frames[3].transform_matrix: ...").
+/// Reads <map_dir>/transforms.json (map::ReadTransformsJson) and, if
+/// load_images, every image (map::ReadKeyframeRgb), checking that each image
+/// exists, decodes and has the size of its camera. The radiance field also
+/// needs scene bounds with a positive extent on every axis when they are
+/// given. Errors name the file and the JSON key ("<map>/transforms.json:
+/// frames[3].transform_matrix: ...").
 Result<KeyframeSet> LoadKeyframes(const std::string& map_dir, bool load_images = true);
 
-/// Writes transforms.json for keyframes (images are not written). Used by the
-/// synthetic test scenes and the LLFF converter.
+/// Writes transforms.json for keyframes (map::WriteTransformsJson; images are
+/// not written): the first keyframe's camera at the top level, the others'
+/// per frame where they differ. Used by the synthetic test scenes and the LLFF
+/// converter.
 Status WriteTransformsJson(const std::string& path, const std::vector<Keyframe>& frames,
                            const Vec3* bounds_min = nullptr, const Vec3* bounds_max = nullptr);
 

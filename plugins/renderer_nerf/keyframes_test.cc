@@ -95,8 +95,7 @@ TEST(Keyframes, FieldErrorsNameTheKey) {
   WriteText(dir + "/transforms.json", head + R"({"file_path": "a.png"}]})");
   auto r = LoadKeyframes(dir, false);
   ASSERT_FALSE(r.ok());
-  EXPECT_NE(r.status().message().find("frames[0]: missing key 'transform_matrix'"),
-            std::string::npos)
+  EXPECT_NE(r.status().message().find("frames[0].transform_matrix: missing"), std::string::npos)
       << r.status().message();
   WriteText(
       dir + "/transforms.json",
@@ -111,7 +110,8 @@ TEST(Keyframes, FieldErrorsNameTheKey) {
           R"({"file_path": "a.png", "transform_matrix": [[2,0,0,0],[0,2,0,0],[0,0,2,0],[0,0,0,1]]}]})");
   r = LoadKeyframes(dir, false);
   ASSERT_FALSE(r.ok());
-  EXPECT_NE(r.status().message().find("not a rotation"), std::string::npos) << r.status().message();
+  EXPECT_NE(r.status().message().find("not orthonormal with det +1"), std::string::npos)
+      << r.status().message();
   WriteText(dir + "/transforms.json",
             R"({"cx": 12, "cy": 8, "w": 24, "h": 16, "frames": [{"file_path": "a.png",
       "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]}]})");

@@ -8,8 +8,6 @@
 //   render(...)       RGB8 + float z-depth (0 = unknown) at the asked pose
 //   build_map(req)    trains <map_dir>/model.nvnerf from transforms.json; the
 //                     metrics YAML (psnr_heldout, ssim_heldout, ...) is returned
-#include <yaml-cpp/yaml.h>
-
 #include <cmath>
 #include <filesystem>
 #include <memory>
@@ -19,51 +17,28 @@
 
 #include "nerfvins/plugin_abi.h"
 #include "nerfvins/plugin_helpers.hpp"
+#include "nerfvins/sdk/abi_conversions.h"
 #include "nerfvins/sdk/camera.h"
+#include "nerfvins/sdk/map_folder.h"
+#include "nerfvins/sdk/thread_pool.h"
 #include "plugins/renderer_nerf/baked_field.h"
 #include "plugins/renderer_nerf/build_map.h"
 #include "plugins/renderer_nerf/field_renderer.h"
 #include "plugins/renderer_nerf/model_file.h"
 #include "plugins/renderer_nerf/nerf_options.h"
-#include "plugins/renderer_nerf/thread_pool.h"
 
 namespace {
 
 namespace sdk = nerfvins::sdk;
 namespace nf = nerfvins::nerf;
 using nerfvins::Status;
-using nerfvins::StatusCode;
 
 constexpr const char* kVersion = "1.0.0";
+constexpr const char* kDescription =
+    "Multiresolution hash-grid radiance field (Mueller et al. 2022) trained and rendered on the "
+    "CPU: RGB + z-depth; build_map trains model.nvnerf from transforms.json";
 
-nv_status ToNv(StatusCode code) {
-  switch (code) {
-    case StatusCode::kOk:
-      return NV_OK;
-    case StatusCode::kCancelled:
-      return NV_ERR_CANCELLED;
-    case StatusCode::kInvalidArgument:
-      return NV_ERR_INVALID_ARGUMENT;
-    case StatusCode::kNotFound:
-      return NV_ERR_NOT_FOUND;
-    case StatusCode::kResourceExhausted:
-      return NV_ERR_RESOURCE_EXHAUSTED;
-    case StatusCode::kFailedPrecondition:
-      return NV_ERR_FAILED_PRECONDITION;
-    case StatusCode::kOutOfRange:
-      return NV_ERR_OUT_OF_RANGE;
-    case StatusCode::kUnimplemented:
-      return NV_ERR_UNIMPLEMENTED;
-    case StatusCode::kDataLoss:
-      return NV_ERR_DATA_LOSS;
-    default:
-      return NV_ERR_INTERNAL;
-  }
-}
-
-void ThrowIfError(const Status& s) {
-  if (!s.ok()) sdk::Fail(ToNv(s.code()), s.message());
-}
+using sdk::ThrowIfError;
 
 nf::NerfOptions ParseOrThrow(const char* yaml, const nf::NerfOptions& base, const char* origin) {
   sdk::CheckNotNull(yaml, "config_yaml");
@@ -79,7 +54,7 @@ nf::NerfOptions Defaults() {
 
 struct NerfRenderer : sdk::InstanceBase {
   nf::NerfOptions options;
-  std::unique_ptr<nf::ThreadPool> pool;
+  std::unique_ptr<nerfvins::ThreadPool> pool;
   std::unique_ptr<nf::FieldRenderer> renderer;
   std::optional<nf::NerfField> field;
   nf::RenderedImage image;
@@ -125,7 +100,7 @@ struct NerfRenderer : sdk::InstanceBase {
     ApplyOccupancy();
     if (new_pool) {
       renderer.reset();
-      pool = std::make_unique<nf::ThreadPool>(options.threads);
+      pool = std::make_unique<nerfvins::ThreadPool>(options.threads);
       renderer = std::make_unique<nf::FieldRenderer>(pool.get());
     }
     baked_key.clear();  // the occupancy bits may have changed: re-bake
@@ -141,8 +116,6 @@ nv_status Create(const char* config_yaml, void** out_handle) {
   });
 }
 
-void Destroy(void* handle) { sdk::Destroy(handle); }
-
 nv_status Configure(void* handle, const char* config_yaml) {
   return sdk::Call<NerfRenderer>(handle, [&](NerfRenderer& self) {
     self.Apply(ParseOrThrow(config_yaml, self.options, "nerf config"));
@@ -156,20 +129,18 @@ nv_status LoadMap(void* handle, const char* map_dir) {
     std::error_code ec;
     if (!fs::is_directory(map_dir, ec))
       sdk::Fail(NV_ERR_NOT_FOUND, std::string("map folder '") + map_dir + "' does not exist");
+    // map.yaml (when the folder has one, read by the SDK: unknown keys and other
+    // versions are refused with the reader's message) names the model file; the
+    // host has verified its checksum (map::OpenMapFolder) before load_map.
     std::string model_file = nf::kModelFileName;
-    const fs::path map_yaml = fs::path(map_dir) / "map.yaml";
+    const fs::path map_yaml = fs::path(map_dir) / nerfvins::map::kMapYamlFile;
     if (fs::exists(map_yaml, ec)) {
-      YAML::Node n;
-      try {
-        n = YAML::LoadFile(map_yaml.string());
-      } catch (const YAML::Exception& e) {
-        sdk::Fail(NV_ERR_INVALID_ARGUMENT, map_yaml.string() + ": invalid YAML: " + e.what());
-      }
-      if (n.IsMap() && n["renderer"].IsMap() && n["renderer"]["name"].IsScalar() &&
-          n["renderer"]["name"].Scalar() != "nerf")
+      const nerfvins::map::MapYaml yaml =
+          sdk::ValueOrThrow(nerfvins::map::ReadMapYaml(map_yaml.string()));
+      if (yaml.renderer_name != "nerf")
         sdk::Fail(NV_ERR_FAILED_PRECONDITION, map_yaml.string() + ": the map is for renderer '" +
-                                                  n["renderer"]["name"].Scalar() + "', not 'nerf'");
-      if (n.IsMap() && n["model_file"].IsScalar()) model_file = n["model_file"].Scalar();
+                                                  yaml.renderer_name + "', not 'nerf'");
+      if (!yaml.model_file.empty()) model_file = yaml.model_file;
     }
     const fs::path path = fs::path(map_dir) / model_file;
     auto field = nf::LoadField(path.string());
@@ -187,22 +158,14 @@ nv_status Render(void* handle, const nv_pose* T_map_render, const nv_camera* cam
                  nv_render_result* out) {
   return sdk::Call<NerfRenderer>(handle, [&](NerfRenderer& self) {
     sdk::CheckNotNull(out, "out");
-    const nv_pose pose = sdk::CheckPose(T_map_render, "T_map_render");
-    const nv_camera& cam = sdk::CheckCamera(camera, "camera");
+    const nerfvins::SE3d T = sdk::PoseArg(T_map_render, "T_map_render");
+    const nerfvins::Camera c = sdk::CameraArg(camera, "camera");
     if (!self.field)
       sdk::Fail(NV_ERR_FAILED_PRECONDITION, "render called before a successful load_map");
-    auto c = nerfvins::Camera::Create(
-        cam.width, cam.height, cam.fx, cam.fy, cam.cx, cam.cy,
-        static_cast<nerfvins::DistortionModel>(cam.distortion_model),
-        nerfvins::Vec4(cam.distortion[0], cam.distortion[1], cam.distortion[2], cam.distortion[3]));
-    if (!c.ok()) sdk::Fail(NV_ERR_INVALID_ARGUMENT, "camera: " + c.status().message());
-    const nerfvins::SE3d T(nerfvins::Quat(pose.qw, pose.qx, pose.qy, pose.qz),
-                           nerfvins::Vec3(pose.tx, pose.ty, pose.tz));
     if (self.baked)
-      ThrowIfError(
-          self.renderer->RenderBaked(*self.baked, T, *c, self.options.render, &self.image));
+      ThrowIfError(self.renderer->RenderBaked(*self.baked, T, c, self.options.render, &self.image));
     else
-      ThrowIfError(self.renderer->Render(*self.field, T, *c, self.options.render, &self.image));
+      ThrowIfError(self.renderer->Render(*self.field, T, c, self.options.render, &self.image));
     const size_t n = self.image.rgb.size();
     self.rgb8.resize(n);
     for (size_t i = 0; i < n; ++i)
@@ -211,8 +174,8 @@ nv_status Render(void* handle, const nv_pose* T_map_render, const nv_camera* cam
     out->height = self.image.height;
     out->rgb = self.rgb8.data();
     out->depth = self.image.depth.data();
-    out->T_map_rendered = pose;
-    out->camera = cam;
+    out->T_map_rendered = nerfvins::ToNvPose(T);
+    out->camera = *camera;
   });
 }
 
@@ -228,33 +191,16 @@ nv_status BuildMap(const nv_build_request* request, const char** out_metrics_yam
         nf::BuildNerfMap(request->map_dir, options,
                          [&](double f, const std::string& msg) { return progress.Report(f, msg); });
     ThrowIfError(report.status());
-    // Owned by the plugin, valid until the next build_map on this thread.
-    thread_local std::string metrics;
-    metrics = report->ToYaml();
-    if (out_metrics_yaml) *out_metrics_yaml = metrics.c_str();
+    sdk::SetBuildMetrics(report->ToYaml(), out_metrics_yaml);
   });
 }
 
-const char* LastError(void* handle) { return sdk::LastError(handle); }
-
-const nv_renderer_vtable_v1 kVtable = {Create, Destroy,  Configure, LoadMap,
-                                       Render, BuildMap, LastError};
+const nv_renderer_vtable_v1 kVtable = {Create, sdk::Destroy, Configure,     LoadMap,
+                                       Render, BuildMap,     sdk::LastError};
 
 }  // namespace
 
 extern "C" NV_PLUGIN_EXPORT int nerfvins_plugin_v1(nv_plugin_v1* out) {
-  nv_plugin_v1 info{};
-  info.struct_size = sizeof(nv_plugin_v1);
-  info.abi_major = NV_ABI_MAJOR;
-  info.abi_minor = NV_ABI_MINOR;
-  info.kind = NV_KIND_RENDERER;
-  info.name = "nerf";
-  info.version = kVersion;
-  info.description =
-      "Multiresolution hash-grid radiance field (Mueller et al. 2022) trained and rendered on the "
-      "CPU: "
-      "RGB + z-depth; build_map trains model.nvnerf from transforms.json";
-  info.renderer = &kVtable;
-  info.descriptor = nullptr;
-  return sdk::FillPluginInfo(out, info);
+  return sdk::FillPluginInfo(out,
+                             sdk::RendererPluginInfo("nerf", kVersion, kDescription, &kVtable));
 }

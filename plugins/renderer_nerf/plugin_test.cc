@@ -204,6 +204,17 @@ TEST_F(NerfPlugin, LoadMapErrors) {
   fs::rename(dir + "/model.nvnerf", dir + "/other.nvnerf");
   std::ofstream(dir + "/map.yaml") << "renderer: {name: nerf}\nmodel_file: other.nvnerf\n";
   EXPECT_EQ(vt_->load_map(h, dir.c_str()), NV_OK) << vt_->last_error(h);
+  // map.yaml is read by the SDK: an unknown key or another version gives the
+  // same message as in the map tool and the server's catalog.
+  std::ofstream(dir + "/map.yaml", std::ios::trunc)
+      << "renderer: {name: nerf}\nmodel_file: other.nvnerf\ncolour: red\n";
+  EXPECT_EQ(vt_->load_map(h, dir.c_str()), NV_ERR_INVALID_ARGUMENT);
+  EXPECT_EQ(std::string(vt_->last_error(h)), dir + "/map.yaml: colour: unknown key");
+  std::ofstream(dir + "/map.yaml", std::ios::trunc)
+      << "format: nerfvins-map\nversion: 2\nrenderer: {name: nerf}\n";
+  EXPECT_EQ(vt_->load_map(h, dir.c_str()), NV_ERR_INVALID_ARGUMENT);
+  EXPECT_EQ(std::string(vt_->last_error(h)),
+            dir + "/map.yaml: version: 2 is not supported (this build reads map.yaml version 1)");
   vt_->destroy(h);
 }
 

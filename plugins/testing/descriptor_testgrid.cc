@@ -93,7 +93,7 @@ nv_status Create(const char* yaml, void** out) {
     return self;
   });
 }
-void Destroy(void* h) { sdk::Destroy(h); }
+
 nv_status Configure(void* h, const char* yaml) {
   return sdk::Call<TestGrid>(h, [&](TestGrid& self) { ApplyYaml(yaml, &self.options); });
 }
@@ -166,22 +166,14 @@ nv_status Detect(void* h, const nv_image* image, const nv_image* mask, int32_t m
   });
 }
 
-const char* LastError(void* h) { return sdk::LastError(h); }
-
-const nv_descriptor_vtable_v1 kVtable = {Create, Destroy, Configure, Detect, LastError};
+const nv_descriptor_vtable_v1 kVtable = {Create, sdk::Destroy, Configure, Detect, sdk::LastError};
 
 }  // namespace
 
 extern "C" NV_PLUGIN_EXPORT int nerfvins_plugin_v1(nv_plugin_v1* out) {
-  nv_plugin_v1 info{};
-  info.struct_size = sizeof(info);
-  info.abi_major = NV_ABI_MAJOR;
-  info.abi_minor = NV_ABI_MINOR;
-  info.kind = NV_KIND_DESCRIPTOR;
-  info.name = "testgrid";
-  info.version = "0.0.1";
-  info.description = "test plugin (plugins/testing): grid keypoints + binary patch descriptor";
-  info.renderer = nullptr;
-  info.descriptor = &kVtable;
-  return sdk::FillPluginInfo(out, info);
+  return sdk::FillPluginInfo(
+      out,
+      sdk::DescriptorPluginInfo(
+          "testgrid", "0.0.1",
+          "test plugin (plugins/testing): grid keypoints + binary patch descriptor", &kVtable));
 }

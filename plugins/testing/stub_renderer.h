@@ -24,7 +24,6 @@ inline nv_status StubCreate(const char* config_yaml, void** out) {
     return std::make_unique<StubRenderer>();
   });
 }
-inline void StubDestroy(void* h) { sdk::Destroy(h); }
 inline nv_status StubConfigure(void* h, const char* config_yaml) {
   return sdk::Call<StubRenderer>(
       h, [&](StubRenderer&) { sdk::CheckNotNull(config_yaml, "config_yaml"); });
@@ -48,24 +47,14 @@ inline nv_status StubRender(void* h, const nv_pose* pose, const nv_camera* camer
     out->camera = cam;
   });
 }
-inline const char* StubLastError(void* h) { return sdk::LastError(h); }
 
 inline const nv_renderer_vtable_v1 kStubVtable = {
-    StubCreate, StubDestroy, StubConfigure, StubLoadMap, StubRender, nullptr, StubLastError};
+    StubCreate, sdk::Destroy, StubConfigure, StubLoadMap, StubRender, nullptr, sdk::LastError};
 
 /// The info struct of a stub renderer with the given name.
 inline nv_plugin_v1 StubInfo(const char* name, const nv_renderer_vtable_v1* vtable = &kStubVtable) {
-  nv_plugin_v1 info{};
-  info.struct_size = sizeof(nv_plugin_v1);
-  info.abi_major = NV_ABI_MAJOR;
-  info.abi_minor = NV_ABI_MINOR;
-  info.kind = NV_KIND_RENDERER;
-  info.name = name;
-  info.version = "0.0.1";
-  info.description = "test plugin (plugins/testing), not for production";
-  info.renderer = vtable;
-  info.descriptor = nullptr;
-  return info;
+  return sdk::RendererPluginInfo(name, "0.0.1", "test plugin (plugins/testing), not for production",
+                                 vtable);
 }
 
 }  // namespace nerfvins::testing_plugins

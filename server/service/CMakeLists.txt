@@ -29,6 +29,7 @@ nerfvins_add_test(service_conversions_test SOURCES conversions_test.cc DEPS Nerf
 nerfvins_add_test(service_frame_decoder_test SOURCES frame_decoder_test.cc
   DEPS NerfVins::service opencv_imgcodecs)
 nerfvins_add_test(service_auth_test SOURCES auth_test.cc DEPS NerfVins::service)
+nerfvins_add_test(service_map_catalog_test SOURCES map_catalog_test.cc DEPS NerfVins::service)
 nerfvins_add_test(service_session_test SOURCES session_test.cc DEPS NerfVins::service NerfVins::service_testing)
 
 # libFuzzer target over the session state machine (ClientMessage sequences,

@@ -1,48 +1,24 @@
 #include "server/service/map_catalog.h"
 
-#include <yaml-cpp/yaml.h>
-
 #include <algorithm>
 #include <filesystem>
 #include <set>
-
-#include "nerfvins/sdk/yaml_reader.h"
 
 namespace nerfvins::service {
 namespace fs = std::filesystem;
 
 Result<MapEntry> ReadMapEntry(const std::string& map_dir) {
-  const std::string path = (fs::path(map_dir) / "map.yaml").string();
-  NV_ASSIGN_OR_RETURN(YAML::Node root, YamlReader::ParseFile(path));
-  if (!root.IsMap()) return InvalidArgumentError(path + ": expected a mapping");
+  const std::string path = (fs::path(map_dir) / map::kMapYamlFile).string();
+  NV_ASSIGN_OR_RETURN(map::MapYaml yaml, map::ReadMapYaml(path));
   MapEntry e;
   e.dir = fs::absolute(fs::path(map_dir)).lexically_normal().string();
-  try {
-    if (root["format"] && root["format"].as<std::string>() != "nerfvins-map")
-      return InvalidArgumentError(path + ": format: expected 'nerfvins-map', got '" +
-                                  root["format"].as<std::string>() + "'");
-    e.id = root["name"] ? root["name"].as<std::string>() : std::string();
-    if (e.id.empty()) e.id = fs::path(e.dir).filename().string();
-    const YAML::Node r = root["renderer"];
-    if (!r || !r.IsMap() || !r["name"])
-      return InvalidArgumentError(path +
-                                  ": renderer.name: missing (the renderer plugin of the map)");
-    e.renderer = r["name"].as<std::string>();
-    if (r["version"]) e.renderer_version = r["version"].as<std::string>();
-    if (root["keyframes"] && root["keyframes"].IsMap() && root["keyframes"]["count"])
-      e.num_keyframes = root["keyframes"]["count"].as<int>();
-    if (root["description"]) {
-      e.description = root["description"].as<std::string>();
-    } else if (root["frame"] && root["frame"].IsMap() && root["frame"]["convention"]) {
-      e.description = root["frame"]["convention"].as<std::string>();
-    }
-    if (root["frame"] && root["frame"].IsMap() && root["frame"]["scale"])
-      e.scale = root["frame"]["scale"].as<double>();
-  } catch (const YAML::Exception& ex) {
-    return InvalidArgumentError(path + ":" + std::to_string(ex.mark.line + 1) + ": " + ex.msg);
-  }
-  if (e.renderer.empty()) return InvalidArgumentError(path + ": renderer.name is empty");
-  if (!(e.scale > 0)) return InvalidArgumentError(path + ": frame.scale must be > 0");
+  e.id = yaml.name.empty() ? fs::path(e.dir).filename().string() : yaml.name;
+  e.renderer = yaml.renderer_name;
+  e.renderer_version = yaml.renderer_version;
+  e.num_keyframes = yaml.keyframe_count;
+  e.description = yaml.description.empty() ? yaml.frame_convention : yaml.description;
+  e.scale = yaml.frame_scale;
+  e.yaml = std::move(yaml);
   return e;
 }
 
@@ -91,7 +67,11 @@ Result<MapEntry> MapCatalog::Find(const std::string& id) const {
   MapScan scan = Scan();
   std::string ids;
   for (const MapEntry& e : scan.maps) {
-    if (e.id == id) return e;
+    if (e.id == id) {
+      NV_RETURN_IF_ERROR(map::VerifyModelChecksum(e.dir, e.yaml, checksums_.get())
+                             .WithContext("map '" + id + "'"));
+      return e;
+    }
     ids += (ids.empty() ? "" : ", ") + e.id;
   }
   return NotFoundError("unknown map '" + id + "' in " + options_.dir +

@@ -5,13 +5,23 @@
 //
 // The folder is scanned on every call, so maps added or removed while the
 // server runs are seen at the next ListMaps / SessionOpen. A folder whose
-// map.yaml is unreadable is skipped and reported in `problems`.
+// map.yaml is unreadable is skipped and reported in `problems`. map.yaml is
+// read by the SDK's map folder library (nerfvins/sdk/map_folder.h), the same
+// reader as the map tool's and the renderers': unknown keys and unsupported
+// versions give the same message everywhere.
+//
+// Find (a session opening a map) also verifies the model file against
+// map.yaml's model_sha256, once per (file, size, modification time) for the
+// catalog's lifetime: sessions on one map hash its model once, and a modified
+// or corrupt model is refused (DATA_LOSS naming the file and both digests).
 #pragma once
 
 #include <map>
+#include <memory>
 #include <string>
 #include <vector>
 
+#include "nerfvins/sdk/map_folder.h"
 #include "nerfvins/sdk/status.h"
 #include "server/service/server_options.h"
 
@@ -26,9 +36,11 @@ struct MapEntry {
   int num_keyframes = 0;         ///< map.yaml keyframes.count (0 if absent)
   std::string description;       ///< map.yaml description, else frame.convention
   double scale = 1.0;            ///< map.yaml frame.scale (metres per map unit)
+  map::MapYaml yaml;             ///< the whole map.yaml as read
 };
 
-/// Reads one map folder's map.yaml. Errors name the file and key.
+/// Reads one map folder's map.yaml (map::ReadMapYaml). Errors name the file
+/// and key.
 Result<MapEntry> ReadMapEntry(const std::string& map_dir);
 
 struct MapScan {
@@ -39,16 +51,26 @@ struct MapScan {
 class MapCatalog {
  public:
   explicit MapCatalog(MapOptions options, std::string default_descriptor)
-      : options_(std::move(options)), default_descriptor_(std::move(default_descriptor)) {}
+      : options_(std::move(options)),
+        default_descriptor_(std::move(default_descriptor)),
+        checksums_(std::make_unique<map::ModelChecksumCache>()) {}
 
-  /// Scans maps.dir (an empty dir option gives no maps).
+  /// Scans maps.dir (an empty dir option gives no maps). Reads map.yaml only
+  /// (no model is hashed).
   MapScan Scan() const;
-  /// NOT_FOUND naming the id and the maps directory (and the ids on offer).
+  /// The map with this id, its model verified against map.yaml's
+  /// model_sha256 (see the file comment). NOT_FOUND naming the id and the maps
+  /// directory (and the ids on offer); DATA_LOSS for a model that does not
+  /// match its checksum; NOT_FOUND for a missing model file.
   Result<MapEntry> Find(const std::string& id) const;
+
+  /// The catalog's checksum cache (how many model files it hashed: tests, logs).
+  const map::ModelChecksumCache& checksums() const { return *checksums_; }
 
  private:
   MapOptions options_;
   std::string default_descriptor_;
+  std::unique_ptr<map::ModelChecksumCache> checksums_;  // thread-safe
 };
 
 }  // namespace nerfvins::service

@@ -392,6 +392,22 @@ TEST(ExamplePlugins, CheckerBuildMapWritesTheModelThatLoadMapReads) {
   // u = 32 -> x = 0.125: square (0, 0) -> colour a = red from the model.
   EXPECT_EQ(Pixel(view->rgb, 40, 30), kColorB);
   EXPECT_EQ(Pixel(view->rgb, 32, 30), (std::array<uint8_t, 3>{255, 0, 0}));
+  // The example reads map.yaml with the installed SDK (static library): the
+  // same message as the server and the tools give for a bad map.yaml.
+  std::ofstream(map_dir + "/map.yaml") << "renderer: {name: checker}\ncolour: red\n";
+  const Status bad_yaml = (*r)->LoadMap(map_dir);
+  EXPECT_EQ(bad_yaml.code(), StatusCode::kInvalidArgument);
+  EXPECT_TRUE(Contains(bad_yaml.message(), map_dir + "/map.yaml: colour: unknown key"))
+      << bad_yaml.message();
+  // map.yaml's model_file names the model.
+  fs::rename(map_dir + "/checker.yaml", map_dir + "/floor.yaml");
+  std::ofstream(map_dir + "/map.yaml", std::ios::trunc)
+      << "renderer: {name: checker}\nmodel_file: floor.yaml\n";
+  ASSERT_TRUE((*r)->Configure("color_a: [0, 0, 9]\n").ok());
+  ASSERT_TRUE((*r)->LoadMap(map_dir).ok());
+  view = (*r)->Render(LookingDown(0.5, 0.5, 2.0), TestCamera());
+  ASSERT_TRUE(view.ok()) << view.status().message();
+  EXPECT_EQ(Pixel(view->rgb, 32, 30), (std::array<uint8_t, 3>{255, 0, 0})) << "from floor.yaml";
 
   // Cancelling through the progress callback is reported as CANCELLED.
   req.progress = [](double, const std::string&) { return false; };

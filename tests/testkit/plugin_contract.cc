@@ -109,6 +109,39 @@ std::vector<uint8_t> TexturedImage(int w, int h, int channels) {
   return img;
 }
 
+/// The create / configure rules both vtables share: create rejects each
+/// invalid config (leaving *out_handle NULL, with a message in
+/// last_error(NULL)) and a NULL out_handle; configure(NULL handle) fails.
+template <typename Vtable>
+void ExpectCreateRejectsBadInput(const Vtable& vt, const std::vector<std::string>& invalid_yamls,
+                                 const std::string& valid_yaml) {
+  for (const auto& yaml : invalid_yamls) {
+    void* h = reinterpret_cast<void*>(0x1);  // must be reset to NULL
+    const nv_status rc = vt.create(yaml.c_str(), &h);
+    EXPECT_NE(rc, NV_OK) << "contract: create must reject the config:\n" << yaml;
+    if (rc == NV_OK) {
+      vt.destroy(h);
+      continue;
+    }
+    EXPECT_EQ(h, nullptr) << "contract: a failed create must leave *out_handle NULL";
+    ExpectMessage(vt.last_error(nullptr), true, "create with invalid config: " + yaml);
+  }
+  EXPECT_NE(vt.create(valid_yaml.c_str(), nullptr), NV_OK)
+      << "contract: create(config, NULL) must fail";
+  ExpectMessage(vt.last_error(nullptr), true, "create with out_handle NULL");
+  EXPECT_NE(vt.configure(nullptr, ""), NV_OK) << "contract: configure(NULL) must fail";
+}
+
+/// configure of a live instance rejects each invalid config with a message.
+template <typename Vtable>
+void ExpectConfigureRejects(const Vtable& vt, void* h,
+                            const std::vector<std::string>& invalid_yamls) {
+  for (const auto& yaml : invalid_yamls) {
+    EXPECT_NE(vt.configure(h, yaml.c_str()), NV_OK) << "contract: configure must reject:\n" << yaml;
+    ExpectMessage(vt.last_error(h), true, "configure with invalid config: " + yaml);
+  }
+}
+
 }  // namespace
 
 std::vector<std::string> DefaultInvalidConfigs() {
@@ -185,24 +218,8 @@ void ExpectRendererContract(const std::string& so_path, const std::string& name,
 
   ExpectMessage(vt.last_error(nullptr), false, "last_error(NULL) before any call");
 
-  // create: invalid configs and arguments.
-  for (const auto& yaml : o.invalid_config_yamls) {
-    void* h = reinterpret_cast<void*>(0x1);  // must be reset to NULL
-    const nv_status rc = vt.create(yaml.c_str(), &h);
-    EXPECT_NE(rc, NV_OK) << "contract: create must reject the config:\n" << yaml;
-    if (rc == NV_OK) {
-      vt.destroy(h);
-      continue;
-    }
-    EXPECT_EQ(h, nullptr) << "contract: a failed create must leave *out_handle NULL";
-    ExpectMessage(vt.last_error(nullptr), true, "create with invalid config: " + yaml);
-  }
-  EXPECT_NE(vt.create(o.valid_config_yaml.c_str(), nullptr), NV_OK)
-      << "contract: create(config, NULL) must fail";
-  ExpectMessage(vt.last_error(nullptr), true, "create with out_handle NULL");
-
-  // NULL handle.
-  EXPECT_NE(vt.configure(nullptr, ""), NV_OK) << "contract: configure(NULL) must fail";
+  // create: invalid configs and arguments; a NULL handle.
+  ExpectCreateRejectsBadInput(vt, o.invalid_config_yamls, o.valid_config_yaml);
   EXPECT_NE(vt.load_map(nullptr, "/tmp"), NV_OK) << "contract: load_map(NULL) must fail";
   {
     nv_render_result r{};
@@ -220,10 +237,7 @@ void ExpectRendererContract(const std::string& so_path, const std::string& name,
   ExpectMessage(vt.last_error(h), false, "last_error(handle) after create");
 
   // configure.
-  for (const auto& yaml : o.invalid_config_yamls) {
-    EXPECT_NE(vt.configure(h, yaml.c_str()), NV_OK) << "contract: configure must reject:\n" << yaml;
-    ExpectMessage(vt.last_error(h), true, "configure with invalid config: " + yaml);
-  }
+  ExpectConfigureRejects(vt, h, o.invalid_config_yamls);
   EXPECT_NE(vt.configure(h, nullptr), NV_OK) << "contract: configure(h, NULL) must fail";
 
   // load_map.
@@ -345,20 +359,7 @@ void ExpectDescriptorContract(const std::string& so_path, const std::string& nam
   if (!vt.create || !vt.destroy || !vt.configure || !vt.detect_describe || !vt.last_error) return;
 
   ExpectMessage(vt.last_error(nullptr), false, "last_error(NULL) before any call");
-  for (const auto& yaml : o.invalid_config_yamls) {
-    void* h = reinterpret_cast<void*>(0x1);
-    const nv_status rc = vt.create(yaml.c_str(), &h);
-    EXPECT_NE(rc, NV_OK) << "contract: create must reject the config:\n" << yaml;
-    if (rc == NV_OK) {
-      vt.destroy(h);
-      continue;
-    }
-    EXPECT_EQ(h, nullptr) << "contract: a failed create must leave *out_handle NULL";
-    ExpectMessage(vt.last_error(nullptr), true, "create with invalid config: " + yaml);
-  }
-  EXPECT_NE(vt.create(o.valid_config_yaml.c_str(), nullptr), NV_OK)
-      << "contract: create(config, NULL) must fail";
-  EXPECT_NE(vt.configure(nullptr, ""), NV_OK) << "contract: configure(NULL) must fail";
+  ExpectCreateRejectsBadInput(vt, o.invalid_config_yamls, o.valid_config_yaml);
   const std::vector<uint8_t> gray = TexturedImage(o.width, o.height, 1);
   const std::vector<uint8_t> rgb = TexturedImage(o.width, o.height, 3);
   const nv_image gray_img{o.width, o.height, o.width, NV_PIXEL_GRAY8, gray.data()};
@@ -373,10 +374,7 @@ void ExpectDescriptorContract(const std::string& so_path, const std::string& nam
       << "contract: create with the valid config failed: " << vt.last_error(nullptr);
   ASSERT_NE(h, nullptr);
   ExpectMessage(vt.last_error(h), false, "last_error(handle) after create");
-  for (const auto& yaml : o.invalid_config_yamls) {
-    EXPECT_NE(vt.configure(h, yaml.c_str()), NV_OK) << "contract: configure must reject:\n" << yaml;
-    ExpectMessage(vt.last_error(h), true, "configure with invalid config: " + yaml);
-  }
+  ExpectConfigureRejects(vt, h, o.invalid_config_yamls);
 
   // Invalid images and masks.
   std::vector<std::pair<std::string, nv_image>> bad_images;

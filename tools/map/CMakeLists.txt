@@ -1,12 +1,12 @@
 # tools/map: nerfvins-map (build / render / info of prior maps, issue 4).
-#   nerfvins_map   library: transforms.json + map.yaml I/O, SHA-256, keyframe
-#                  poses + selection, RunMapBuild / RunMapRender / RunMapInfo
+#   nerfvins_map   library: keyframe poses + selection, RunMapBuild / RunMapRender /
+#                  RunMapInfo. The map folder itself (map.yaml, transforms.json, keyframe
+#                  images, the model checksum) is the SDK's (nerfvins/sdk/map_folder.h).
 #   nerfvins-map   thin CLI (CLI11) over the library
 nerfvins_add_library(map
-  SOURCES sha256.cc transforms_json.cc map_yaml.cc keyframe_selection.cc run_map.cc
+  SOURCES keyframe_selection.cc run_map.cc
   PUBLIC_DEPS NerfVins::sdk NerfVins::estimator_interfaces yaml-cpp
-  PRIVATE_DEPS NerfVins::sensor NerfVins::plugin_host nlohmann_json::nlohmann_json
-               opencv_imgcodecs opencv_imgproc)
+  PRIVATE_DEPS NerfVins::sensor NerfVins::plugin_host opencv_imgcodecs opencv_imgproc)
 
 nerfvins_add_executable(nerfvins-map SOURCES main.cc DEPS NerfVins::map CLI11::CLI11)
 
@@ -29,7 +29,7 @@ target_link_libraries(nerfvins_map_test_dataset
 
 nerfvins_add_test(map_unit_test
   SOURCES map_unit_test.cc
-  DEPS NerfVins::map nlohmann_json::nlohmann_json)
+  DEPS NerfVins::map)
 
 # Builds maps through the plugin host with renderer_keyframe (tiny dataset)
 # and renderer_mesh (a dataset from the simulator, when NerfVins::sim exists).

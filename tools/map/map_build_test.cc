@@ -11,12 +11,11 @@
 #include <set>
 #include <sstream>
 
+#include "nerfvins/sdk/map_folder.h"
 #include "server/sensor/io.h"
 #include "tests/testkit/testkit.h"
-#include "tools/map/map_yaml.h"
 #include "tools/map/run_map.h"
 #include "tools/map/test_dataset.h"
-#include "tools/map/transforms_json.h"
 
 #ifdef NERFVINS_MAP_TEST_HAS_SIM
 #include "tools/sim/ar_table_scene.h"
@@ -427,6 +426,15 @@ TEST(MapBuild, MeshMapFromTheSimulatorRendersItsKeyframes) {
   auto bad = RunMapInfo(map, info2);
   EXPECT_EQ(bad.status().code(), StatusCode::kDataLoss);
   EXPECT_NE(info2.str().find("MISMATCH"), std::string::npos) << info2.str();
+  // render refuses the modified map too (hosts verify the model before load_map),
+  // naming the file and map.yaml's digest.
+  auto refused = RunMapRender(r, rout);
+  EXPECT_EQ(refused.status().code(), StatusCode::kDataLoss);
+  EXPECT_NE(refused.status().message().find("scene/scene.yaml' does not match its checksum"),
+            std::string::npos)
+      << refused.status().message();
+  EXPECT_NE(refused.status().message().find(ok->checksum_actual), std::string::npos)
+      << refused.status().message();
 
   // The same dataset as a keyframe map: the baseline returns stored keyframes.
   const std::string kf_map = testkit::MakeTempDir("map_mesh_kf") + "/kf_map";

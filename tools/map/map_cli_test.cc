@@ -8,9 +8,9 @@
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
 
+#include "nerfvins/sdk/map_folder.h"
 #include "tests/testkit/testkit.h"
 #include "tools/map/test_dataset.h"
-#include "tools/map/transforms_json.h"
 
 namespace nerfvins::map {
 namespace {

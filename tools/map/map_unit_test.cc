@@ -1,17 +1,15 @@
-// Unit tests of the map tool's pieces: SHA-256, transforms.json, map.yaml,
-// keyframe poses + selection, and the command-line value parsers.
+// Unit tests of the map tool's pieces: keyframe poses + selection and the
+// command-line value parsers. (The map folder's files, SHA-256 included, are
+// the SDK's: plugins/sdk/src/map_folder_test.cc.)
 #include <gtest/gtest.h>
 
 #include <filesystem>
 #include <fstream>
-#include <nlohmann/json.hpp>
+#include <sstream>
 
 #include "tests/testkit/testkit.h"
 #include "tools/map/keyframe_selection.h"
-#include "tools/map/map_yaml.h"
 #include "tools/map/run_map.h"
-#include "tools/map/sha256.h"
-#include "tools/map/transforms_json.h"
 
 namespace nerfvins::map {
 namespace {
@@ -19,141 +17,25 @@ namespace {
 namespace fs = std::filesystem;
 constexpr double kDeg = 3.14159265358979323846 / 180.0;
 
-TEST(Sha256, FipsTestVectors) {
-  EXPECT_EQ(Sha256Hex(""), "e3b0c44298fc1c149afbf4c8996fb92427ae41e4649b934ca495991b7852b855");
-  EXPECT_EQ(Sha256Hex("abc"), "ba7816bf8f01cfea414140de5dae2223b00361a396177a9cb410ff61f20015ad");
-  EXPECT_EQ(Sha256Hex("abcdbcdecdefdefgefghfghighijhijkijkljklmklmnlmnomnopnopq"),
-            "248d6a61d20638b8e5c026930c3e6039a33ce45964ff2167f6ecedd419db06c1");
-  EXPECT_EQ(Sha256Hex(std::string(1000000, 'a')),
-            "cdc76e5c9914fb9281a1c7e284d73e67f1809a48a497200e046d39ccc7112cd0");
-  // Incremental updates across block boundaries give the same digest.
-  const std::string msg(1000, 'x');
-  for (size_t split : {1u, 55u, 56u, 63u, 64u, 65u, 500u}) {
-    Sha256 s;
-    s.Update(msg.data(), split);
-    s.Update(msg.data() + split, msg.size() - split);
-    EXPECT_EQ(s.HexDigest(), Sha256Hex(msg)) << split;
-  }
-  const std::string dir = testkit::MakeTempDir("sha");
-  std::ofstream(dir + "/f.bin", std::ios::binary) << "abc";
-  auto f = Sha256File(dir + "/f.bin");
-  ASSERT_TRUE(f.ok());
-  EXPECT_EQ(*f, Sha256Hex("abc"));
-  EXPECT_EQ(Sha256File(dir + "/missing").status().code(), StatusCode::kNotFound);
-}
-
-TEST(TransformsJson, PoseToOpenGlMatrixAndBackWithin1e9) {
-  const std::string dir = testkit::MakeTempDir("transforms");
-  TransformsJson t;
-  t.camera = *Camera::Create(424, 240, 212.5, 213.25, 211.75, 119.5, DistortionModel::kRadtan,
-                             Vec4(-0.3, 0.09, 1e-4, -3e-4));
-  std::vector<SE3d> poses;
-  for (int i = 0; i < 50; ++i) {
-    const SE3d T(ExpQuat(Vec3(0.1 * i, -0.37 * i, 2.9 - 0.11 * i)),
-                 Vec3(std::sin(0.3 * i) * 3.1, 1e-7 * i, -12.5 + 0.25 * i));
-    poses.push_back(T);
-    t.frames.push_back({i, "images/" + std::to_string(i) + ".png", 1'000'000'000'123LL + i, T});
-  }
-  t.bounds = SceneBounds{Vec3(-1, -2, -3), Vec3(4, 5, 6.5)};
-  ASSERT_TRUE(WriteTransformsJson(dir + "/transforms.json", t).ok());
-  auto r = ReadTransformsJson(dir + "/transforms.json");
-  ASSERT_TRUE(r.ok()) << r.status().ToString();
-  ASSERT_EQ(r->frames.size(), 50u);
-  for (int i = 0; i < 50; ++i) {
-    const SE3d& back = r->frames[i].T_map_cam;
-    EXPECT_LT((back.p() - poses[i].p()).norm(), 1e-9);
-    EXPECT_LT(back.q().angularDistance(poses[i].q()), 1e-9);
-    EXPECT_EQ(r->frames[i].timestamp_ns, 1'000'000'000'123LL + i);
-    EXPECT_EQ(r->frames[i].file_path, t.frames[i].file_path);
-  }
-  EXPECT_EQ(r->camera.params(), t.camera.params());
-  EXPECT_EQ(r->camera.model(), DistortionModel::kRadtan);
-  ASSERT_TRUE(r->bounds.has_value());
-  EXPECT_EQ(r->bounds->max.z(), 6.5);
-
-  // The convention itself: OpenGL -z is the OpenCV optical axis, OpenGL y is -y.
-  nlohmann::json j;
-  std::ifstream(dir + "/transforms.json") >> j;
-  EXPECT_EQ(j["camera_model"], "OPENCV");
-  EXPECT_EQ(j["w"], 424);
-  EXPECT_DOUBLE_EQ(j["p2"].get<double>(), -3e-4);
-  const auto& m = j["frames"][7]["transform_matrix"];
-  const Mat3 R = poses[7].R();
-  for (int k = 0; k < 3; ++k) {
-    EXPECT_NEAR(m[k][0].get<double>(), R(k, 0), 1e-15);
-    EXPECT_NEAR(m[k][1].get<double>(), -R(k, 1), 1e-15);
-    EXPECT_NEAR(m[k][2].get<double>(), -R(k, 2), 1e-15);
-    EXPECT_NEAR(m[k][3].get<double>(), poses[7].p()[k], 1e-15);
-  }
-  EXPECT_EQ(m[3][3].get<double>(), 1.0);
-
-  // Fisheye and pinhole spell their own keys.
-  t.camera = *Camera::Create(100, 80, 50, 50, 49.5, 39.5, DistortionModel::kEquidistant,
-                             Vec4(0.1, 0.01, 0.001, 0.0001));
-  ASSERT_TRUE(WriteTransformsJson(dir + "/fisheye.json", t).ok());
-  auto fe = ReadTransformsJson(dir + "/fisheye.json");
-  ASSERT_TRUE(fe.ok());
-  EXPECT_EQ(fe->camera.model(), DistortionModel::kEquidistant);
-  EXPECT_EQ(fe->camera.distortion()[3], 0.0001);
-  EXPECT_FALSE(PoseFromGlMatrix(Mat4::Constant(2.0)).ok());
-  EXPECT_EQ(ReadTransformsJson(dir + "/none.json").status().code(), StatusCode::kNotFound);
-}
-
-TEST(MapYaml, WriteReadAndMergeMetrics) {
-  const std::string dir = testkit::MakeTempDir("map_yaml");
-  fs::create_directories(dir + "/scene");
-  std::ofstream(dir + "/scene/scene.yaml") << "format: x\n";
-  MapYaml m;
-  m.name = "ar_table_01";
-  m.renderer_name = "mesh";
-  m.renderer_version = "1.0.0";
-  m.keyframe_count = 12;
-  m.keyframe_source = "gt";
-  m.keyframe_dataset = "/data/run";
-  ASSERT_TRUE(
-      MergeBuildMetrics("renderer: mesh\nmodel_file: scene/scene.yaml\nscene_triangles: 12000\n"
-                        "psnr_heldout: 27.5\n",
-                        dir, &m)
-          .ok());
-  EXPECT_EQ(m.model_file, "scene/scene.yaml");
-  EXPECT_EQ(m.model_sha256, Sha256Hex("format: x\n"));
-  EXPECT_EQ(m.build["scene_triangles"].as<int>(), 12000);
-  EXPECT_FALSE(m.build["renderer"]);
-  ASSERT_TRUE(WriteMapYaml(dir + "/map.yaml", m).ok());
-  auto r = ReadMapYaml(dir + "/map.yaml");
-  ASSERT_TRUE(r.ok()) << r.status().ToString();
-  EXPECT_EQ(r->name, "ar_table_01");
-  EXPECT_EQ(r->renderer_name, "mesh");
-  EXPECT_EQ(r->renderer_version, "1.0.0");
-  EXPECT_EQ(r->model_file, "scene/scene.yaml");
-  EXPECT_EQ(r->model_sha256, m.model_sha256);
-  EXPECT_EQ(r->keyframe_count, 12);
-  EXPECT_EQ(r->keyframe_source, "gt");
-  EXPECT_DOUBLE_EQ(r->frame_scale, 1.0);
-  EXPECT_DOUBLE_EQ(r->build["psnr_heldout"].as<double>(), 27.5);
-
-  // Metrics errors.
-  MapYaml n;
-  EXPECT_EQ(MergeBuildMetrics("model_file: /etc/passwd\n", dir, &n).code(),
-            StatusCode::kInvalidArgument);
-  EXPECT_EQ(MergeBuildMetrics("model_file: ../x\n", dir, &n).code(), StatusCode::kInvalidArgument);
-  EXPECT_EQ(MergeBuildMetrics("model_file: nope.bin\n", dir, &n).code(), StatusCode::kNotFound);
-  EXPECT_EQ(MergeBuildMetrics("- a\n", dir, &n).code(), StatusCode::kInvalidArgument);
-  EXPECT_TRUE(MergeBuildMetrics("", dir, &n).ok());
-
-  // Reader errors name the key.
-  std::ofstream(dir + "/bad.yaml")
-      << "format: nerfvins-map\nversion: 1\nname: x\n"
-         "renderer: {name: mesh, version: '1'}\nkeyframes: {count: 1}\n"
-         "colour: red\n";
-  auto bad = ReadMapYaml(dir + "/bad.yaml");
-  ASSERT_FALSE(bad.ok());
-  EXPECT_NE(bad.status().message().find("colour: unknown key"), std::string::npos)
-      << bad.status().message();
-  std::ofstream(dir + "/v2.yaml") << "format: nerfvins-map\nversion: 2\nrenderer: {name: m}\n";
-  EXPECT_NE(ReadMapYaml(dir + "/v2.yaml").status().message().find("version 2"), std::string::npos);
-  std::ofstream(dir + "/other.yaml") << "format: something\nversion: 1\n";
-  EXPECT_FALSE(ReadMapYaml(dir + "/other.yaml").ok());
+/// The map tool reads map.yaml with the SDK's reader: the same message as
+/// every other reader (plugins/sdk/src/map_folder_test.cc has the full list).
+TEST(MapFolder, InfoAndRenderGiveTheSdkMessages) {
+  const std::string dir = testkit::MakeTempDir("map_tool_yaml");
+  std::ofstream(dir + "/map.yaml")
+      << "format: nerfvins-map\nversion: 1\nrenderer: {name: keyframe}\ncolour: red\n";
+  std::ostringstream out;
+  auto info = RunMapInfo(dir, out);
+  EXPECT_EQ(info.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(info.status().message(), dir + "/map.yaml: colour: unknown key");
+  std::ofstream(dir + "/map.yaml", std::ios::trunc)
+      << "format: nerfvins-map\nversion: 2\nrenderer: {name: keyframe}\n";
+  MapRenderOptions r;
+  r.map_dir = dir;
+  r.out_path = dir + "/out.png";
+  auto render = RunMapRender(r, out);
+  EXPECT_EQ(render.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(render.status().message(),
+            dir + "/map.yaml: version: 2 is not supported (this build reads map.yaml version 1)");
 }
 
 std::vector<StampedSe3> Line(int n, int64_t dt_ns) {

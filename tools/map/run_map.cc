@@ -13,12 +13,11 @@
 #include <opencv2/imgproc.hpp>
 #include <sstream>
 
+#include "nerfvins/sdk/map_folder.h"
+#include "nerfvins/sdk/map_images.h"
 #include "server/plugin_host/plugin_host.h"
 #include "server/sensor/io.h"
 #include "tools/map/keyframe_selection.h"
-#include "tools/map/map_yaml.h"
-#include "tools/map/sha256.h"
-#include "tools/map/transforms_json.h"
 
 namespace nerfvins::map {
 
@@ -384,16 +383,8 @@ Result<MapBuildSummary> RunMapBuild(const MapBuildOptions& o, std::ostream& out,
                  shrink ? cv::INTER_AREA : cv::INTER_LINEAR);
       bgr = resized;
     }
-    char name[32];
-    std::snprintf(name, sizeof(name), "images/%06zu.png", k);
-    const std::string dst = (fs::path(map_dir) / name).string();
-    bool written = false;
-    try {
-      written = cv::imwrite(dst, bgr, {cv::IMWRITE_PNG_COMPRESSION, 3});
-    } catch (const cv::Exception& e) {
-      return InternalError("cannot write '" + dst + "': " + e.what());
-    }
-    if (!written) return InternalError("cannot write '" + dst + "'");
+    const std::string name = KeyframeImageName(static_cast<int>(k));
+    NV_RETURN_IF_ERROR(WriteKeyframePng((fs::path(map_dir) / name).string(), bgr));
     MapFrame f;
     f.index = static_cast<int>(k);
     f.file_path = name;
@@ -408,7 +399,7 @@ Result<MapBuildSummary> RunMapBuild(const MapBuildOptions& o, std::ostream& out,
   transforms.bounds =
       SceneBounds{lo - Vec3::Constant(o.bounds_margin_m), hi + Vec3::Constant(o.bounds_margin_m)};
   NV_RETURN_IF_ERROR(
-      WriteTransformsJson((fs::path(map_dir) / "transforms.json").string(), transforms));
+      WriteTransformsJson((fs::path(map_dir) / kTransformsFile).string(), transforms));
 
   MapYaml yaml;
   yaml.name = o.name.empty() ? fs::path(map_dir).filename().string() : o.name;
@@ -424,7 +415,7 @@ Result<MapBuildSummary> RunMapBuild(const MapBuildOptions& o, std::ostream& out,
   selection["dataset_frames"] = static_cast<int>(data.cam0.size());
   selection["frames_with_pose"] = static_cast<int>(T_world_cam.size());
   yaml.build["keyframe_selection"] = selection;
-  const std::string map_yaml_path = (fs::path(map_dir) / "map.yaml").string();
+  const std::string map_yaml_path = (fs::path(map_dir) / kMapYamlFile).string();
   NV_RETURN_IF_ERROR(WriteMapYaml(map_yaml_path, yaml));
 
   // 6. The renderer's build_map.
@@ -485,14 +476,15 @@ Status MapRenderOptions::Validate() const {
 
 Result<RenderedView> RunMapRender(const MapRenderOptions& o, std::ostream& out) {
   NV_RETURN_IF_ERROR(o.Validate());
-  const std::string yaml_path = (fs::path(o.map_dir) / "map.yaml").string();
+  const std::string yaml_path = (fs::path(o.map_dir) / kMapYamlFile).string();
   std::error_code ec;
   if (!fs::is_regular_file(yaml_path, ec))
     return NotFoundError("--map '" + o.map_dir +
                          "': no map.yaml (build one with nerfvins-map build)");
-  NV_ASSIGN_OR_RETURN(MapYaml yaml, ReadMapYaml(yaml_path));
+  // map.yaml and the model checksum, as every host checks a map before load_map.
+  NV_ASSIGN_OR_RETURN(MapYaml yaml, OpenMapFolder(o.map_dir));
   NV_ASSIGN_OR_RETURN(TransformsJson transforms,
-                      ReadTransformsJson((fs::path(o.map_dir) / "transforms.json").string()));
+                      ReadTransformsJson((fs::path(o.map_dir) / kTransformsFile).string()));
   NV_ASSIGN_OR_RETURN(Camera camera, CameraForSize(transforms.camera, o.width, o.height));
   std::string config_yaml;
   if (!o.config_path.empty()) {
@@ -544,13 +536,13 @@ Result<RenderedView> RunMapRender(const MapRenderOptions& o, std::ostream& out) 
 
 Result<MapInfoReport> RunMapInfo(const std::string& map_dir, std::ostream& out) {
   if (map_dir.empty()) return InvalidArgumentError("--map is required");
-  const std::string yaml_path = (fs::path(map_dir) / "map.yaml").string();
+  const std::string yaml_path = (fs::path(map_dir) / kMapYamlFile).string();
   std::error_code ec;
   if (!fs::is_regular_file(yaml_path, ec))
     return NotFoundError("--map '" + map_dir + "': no map.yaml");
   NV_ASSIGN_OR_RETURN(MapYaml yaml, ReadMapYaml(yaml_path));
   NV_ASSIGN_OR_RETURN(TransformsJson transforms,
-                      ReadTransformsJson((fs::path(map_dir) / "transforms.json").string()));
+                      ReadTransformsJson((fs::path(map_dir) / kTransformsFile).string()));
   MapInfoReport r;
   r.name = yaml.name;
   r.renderer_name = yaml.renderer_name;
@@ -584,22 +576,22 @@ Result<MapInfoReport> RunMapInfo(const std::string& map_dir, std::ostream& out) 
     out << "model:        (none: the renderer keeps no model file)\n";
   } else {
     r.has_model = true;
-    const std::string model = (fs::path(map_dir) / yaml.model_file).string();
-    Result<std::string> sha = Sha256File(model);
-    if (!sha.ok()) {
+    const std::string model = ResolveMapPath(map_dir, yaml.model_file);
+    // info always reads the file (a cache of its own): it is the check a user runs.
+    ModelChecksumCache cache;
+    std::string sha;
+    checksum = cache.Verify(model, yaml.model_sha256, yaml_path, &sha);
+    if (sha.empty()) {
       out << "model:        " << yaml.model_file << " MISSING\n";
       checksum = DataLossError("model file '" + model + "' is missing");
     } else {
-      r.checksum_actual = *sha;
-      r.checksum_ok = *sha == yaml.model_sha256;
+      r.checksum_actual = sha;
+      r.checksum_ok = checksum.ok();
       out << "model:        " << yaml.model_file << "\n"
           << "model_sha256: "
-          << (r.checksum_ok ? "OK " + *sha
-                            : "MISMATCH (map.yaml " + yaml.model_sha256 + ", file " + *sha + ")")
+          << (r.checksum_ok ? "OK " + sha
+                            : "MISMATCH (map.yaml " + yaml.model_sha256 + ", file " + sha + ")")
           << "\n";
-      if (!r.checksum_ok)
-        checksum = DataLossError("the model file '" + model +
-                                 "' does not match map.yaml's model_sha256 (modified or corrupt)");
     }
   }
   if (r.keyframes_transforms != yaml.keyframe_count)

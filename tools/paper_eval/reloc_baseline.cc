@@ -8,10 +8,10 @@
 #include <opencv2/imgcodecs.hpp>
 #include <optional>
 
+#include "nerfvins/sdk/map_folder.h"
 #include "server/estimator/map/matcher.h"
 #include "server/plugin_host/plugin_host.h"
 #include "server/sensor/io.h"
-#include "tools/map/transforms_json.h"
 
 namespace nerfvins::bench {
 namespace fs = std::filesystem;

@@ -11,9 +11,9 @@
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
 
+#include "nerfvins/sdk/map_folder.h"
 #include "server/plugin_host/plugin_host.h"
 #include "server/sensor/io.h"
-#include "tools/map/map_yaml.h"
 
 namespace nerfvins::run {
 namespace fs = std::filesystem;
@@ -205,8 +205,8 @@ struct MapPlugins {
 
 Result<MapPlugins> LoadMapPlugins(const RunOptions& options,
                                   const estimator::MapUpdaterOptions& map) {
-  const fs::path map_yaml = fs::path(options.map_dir) / "map.yaml";
-  NV_ASSIGN_OR_RETURN(nerfvins::map::MapYaml meta, nerfvins::map::ReadMapYaml(map_yaml.string()));
+  // map.yaml and the model checksum (nerfvins/sdk/map_folder.h).
+  NV_ASSIGN_OR_RETURN(nerfvins::map::MapYaml meta, nerfvins::map::OpenMapFolder(options.map_dir));
   PluginHostOptions host_options;
   host_options.search_dirs = options.plugin_dirs;
   NV_ASSIGN_OR_RETURN(PluginHost host, PluginHost::Create(host_options));

@@ -1,7 +1,10 @@
 // C++ helpers for implementing the NeRF-VINS plugin C ABI (plugin_abi.h).
 //
 // Header-only, C++17, no dependencies beyond the standard library. Everything
-// lives in namespace nerfvins::sdk. What a plugin needs:
+// lives in namespace nerfvins::sdk. (Plugins written with the SDK's C++ core
+// add nerfvins/sdk/abi_conversions.h: Status -> sdk::Error, nv_camera ->
+// Camera, nv_pose -> SE3d; and nerfvins/sdk/map_folder.h to read map folders.)
+// What a plugin needs:
 //
 //   * sdk::Error / sdk::Fail(code, message): throw from plugin code; the guard
 //     turns it into the nv_status + message the host sees.
@@ -12,8 +15,11 @@
 //   * sdk::InstanceBase + sdk::Create / sdk::Call / sdk::Destroy /
 //     sdk::LastError: the boilerplate of every vtable function.
 //   * sdk::FillPluginInfo: writes the entry-point struct without writing past
-//     the host's struct_size.
-//   * Checks and conversions of the ABI value types (camera, pose, image).
+//     the host's struct_size; sdk::RendererPluginInfo / DescriptorPluginInfo
+//     make that struct.
+//   * sdk::SetBuildMetrics: the metrics text build_map returns.
+//   * Checks and conversions of the ABI value types (camera, pose, image,
+//     mask, keypoints).
 //
 // A minimal renderer vtable function then reads:
 //
@@ -42,6 +48,7 @@
 #include <string>
 #include <type_traits>
 #include <utility>
+#include <vector>
 
 #include "nerfvins/plugin_abi.h"
 
@@ -295,6 +302,46 @@ inline int FillPluginInfo(nv_plugin_v1* out, const nv_plugin_v1& info) noexcept 
   return 0;
 }
 
+/// The entry-point struct of a renderer plugin: this header's ABI version,
+/// kind renderer, and the given name, version, description and vtable (all in
+/// static storage). The whole entry point then reads
+///   return sdk::FillPluginInfo(out, sdk::RendererPluginInfo(kName, kVersion, kAbout, &kVtable));
+inline nv_plugin_v1 RendererPluginInfo(const char* name, const char* version,
+                                       const char* description,
+                                       const nv_renderer_vtable_v1* vtable) noexcept {
+  nv_plugin_v1 info{};
+  info.struct_size = sizeof(info);
+  info.abi_major = NV_ABI_MAJOR;
+  info.abi_minor = NV_ABI_MINOR;
+  info.kind = NV_KIND_RENDERER;
+  info.name = name;
+  info.version = version;
+  info.description = description;
+  info.renderer = vtable;
+  info.descriptor = nullptr;
+  return info;
+}
+
+/// The same for a descriptor plugin.
+inline nv_plugin_v1 DescriptorPluginInfo(const char* name, const char* version,
+                                         const char* description,
+                                         const nv_descriptor_vtable_v1* vtable) noexcept {
+  nv_plugin_v1 info = RendererPluginInfo(name, version, description, nullptr);
+  info.kind = NV_KIND_DESCRIPTOR;
+  info.descriptor = vtable;
+  return info;
+}
+
+/// build_map's metrics: copies `yaml` into a thread-local buffer of the plugin
+/// and points *out_metrics_yaml at it (the ABI: valid until the next build_map
+/// on this thread). out_metrics_yaml may be NULL (nothing is stored).
+inline void SetBuildMetrics(const std::string& yaml, const char** out_metrics_yaml) {
+  thread_local std::string metrics;
+  if (out_metrics_yaml == nullptr) return;
+  metrics = yaml;
+  *out_metrics_yaml = metrics.c_str();
+}
+
 // --------------------------------------------------------------------------
 // Checks and conversions of the ABI value types
 // --------------------------------------------------------------------------
@@ -418,6 +465,32 @@ inline const nv_image& CheckImage(const nv_image* image, const char* what = "ima
     Fail(NV_ERR_INVALID_ARGUMENT, w + ".stride " + std::to_string(image->stride) +
                                       " is smaller than width * " + std::to_string(bpp));
   return *image;
+}
+
+/// Validates detect_describe's optional mask: NULL (no mask), or a GRAY8
+/// image of the size of `image`. Returns `mask`. Throws INVALID_ARGUMENT
+/// ("mask is 10x10, the image 64x48").
+inline const nv_image* CheckMask(const nv_image* mask, const nv_image& image) {
+  if (mask == nullptr) return nullptr;
+  const nv_image& m = CheckImage(mask, "mask", 1u << NV_PIXEL_GRAY8);
+  if (m.width != image.width || m.height != image.height)
+    Fail(NV_ERR_INVALID_ARGUMENT,
+         "mask is " + std::to_string(m.width) + "x" + std::to_string(m.height) + ", the image " +
+             std::to_string(image.width) + "x" + std::to_string(image.height));
+  return mask;
+}
+
+/// Copies keypoints of any type with the fields of cv::KeyPoint (pt.x, pt.y,
+/// size, angle, response, octave) into the instance's nv_keypoint buffer.
+template <typename KeyPoint>
+inline void ToNvKeypoints(const std::vector<KeyPoint>& keypoints, std::vector<nv_keypoint>* out) {
+  out->resize(keypoints.size());
+  for (size_t i = 0; i < keypoints.size(); ++i) {
+    const KeyPoint& k = keypoints[i];
+    (*out)[i] = nv_keypoint{static_cast<float>(k.pt.x),     static_cast<float>(k.pt.y),
+                            static_cast<float>(k.size),     static_cast<float>(k.angle),
+                            static_cast<float>(k.response), static_cast<int32_t>(k.octave)};
+  }
 }
 
 // --------------------------------------------------------------------------

@@ -8,7 +8,7 @@
 
 #include "nerfvins/sdk/status.h"
 
-namespace nerfvins::map {
+namespace nerfvins {
 
 /// Incremental SHA-256.
 class Sha256 {
@@ -34,4 +34,4 @@ std::string Sha256Hex(const std::string& bytes);
 /// the file.
 Result<std::string> Sha256File(const std::string& path);
 
-}  // namespace nerfvins::map
+}  // namespace nerfvins

@@ -1,14 +1,18 @@
-// A small fixed-size thread pool for data-parallel loops (training and
-// rendering of the radiance field).
+// ThreadPool: a small fixed-size fork-join pool for data-parallel loops, the
+// one the renderer plugins share (radiance-field training and rendering, mesh
+// rasterization).
 //
 // ParallelFor(n, fn) runs fn(task, worker) for every task in [0, n) and
 // returns when all are done. The calling thread takes part as worker 0, so a
-// pool of one thread runs everything inline. Tasks are handed out in
+// pool of one thread runs everything inline; `worker` identifies the executing
+// thread, so fn can use per-worker scratch space. Tasks are handed out in
 // increasing order through an atomic counter; results must not depend on which
 // worker ran a task (write per-task outputs and reduce them in task order to
-// stay deterministic). An exception thrown by a task is caught on its worker
-// and rethrown on the calling thread after the loop finished (the first one
-// wins); no exception crosses a thread boundary otherwise.
+// stay deterministic). An exception thrown by a task is caught on its worker,
+// the remaining tasks are skipped, and the first exception is rethrown on the
+// calling thread after the loop finished; no exception crosses a thread
+// boundary otherwise. One ParallelFor at a time (a pool belongs to one
+// renderer instance, which one thread uses at a time).
 #pragma once
 
 #include <atomic>
@@ -20,7 +24,7 @@
 #include <thread>
 #include <vector>
 
-namespace nerfvins::nerf {
+namespace nerfvins {
 
 class ThreadPool {
  public:
@@ -54,4 +58,4 @@ class ThreadPool {
   std::exception_ptr error_;
 };
 
-}  // namespace nerfvins::nerf
+}  // namespace nerfvins

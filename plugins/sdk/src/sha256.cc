@@ -1,11 +1,11 @@
-#include "tools/map/sha256.h"
+#include "nerfvins/sdk/sha256.h"
 
 #include <algorithm>
 #include <cstring>
 #include <fstream>
 #include <vector>
 
-namespace nerfvins::map {
+namespace nerfvins {
 
 namespace {
 
@@ -126,4 +126,4 @@ Result<std::string> Sha256File(const std::string& path) {
   return s.HexDigest();
 }
 
-}  // namespace nerfvins::map
+}  // namespace nerfvins
