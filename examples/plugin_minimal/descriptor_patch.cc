@@ -95,17 +95,7 @@ struct Patch : sdk::InstanceBase {
   std::vector<float> descriptors;
 };
 
-nv_status Create(const char* config_yaml, void** out_handle) {
-  return sdk::Create<Patch>(out_handle, [&] {
-    auto self = std::make_unique<Patch>();
-    ApplyYaml(config_yaml, &self->options);
-    return self;
-  });
-}
-
-nv_status Configure(void* handle, const char* config_yaml) {
-  return sdk::Call<Patch>(handle, [&](Patch& self) { ApplyYaml(config_yaml, &self.options); });
-}
+void ApplyConfig(Patch& self, const char* config_yaml) { ApplyYaml(config_yaml, &self.options); }
 
 nv_status DetectDescribe(void* handle, const nv_image* image, const nv_image* mask,
                          int32_t max_features, nv_features* out) {
@@ -202,17 +192,15 @@ nv_status DetectDescribe(void* handle, const nv_image* image, const nv_image* ma
   });
 }
 
-const nv_descriptor_vtable_v1 kVtable = {Create, sdk::Destroy, Configure, DetectDescribe,
+constexpr auto kCreate = sdk::CreateConfigured<Patch, ApplyConfig>;
+constexpr auto kConfigure = sdk::Reconfigure<Patch, ApplyConfig>;
+const nv_descriptor_vtable_v1 kVtable = {kCreate, sdk::Destroy, kConfigure, DetectDescribe,
                                          sdk::LastError};
 
 }  // namespace
 
 // The name must match the file name libnerfvins_descriptor_patch.so.
-extern "C" NV_PLUGIN_EXPORT int nerfvins_plugin_v1(nv_plugin_v1* out) {
-  return sdk::FillPluginInfo(
-      out,
-      sdk::DescriptorPluginInfo(
-          "patch", "1.0.0",
-          "example: grid keypoints + normalized 8x8 patch descriptors (examples/plugin_minimal)",
-          &kVtable));
-}
+NV_PLUGIN_DEFINE_ENTRY_V1(sdk::DescriptorPluginInfo(
+    "patch", "1.0.0",
+    "example: grid keypoints + normalized 8x8 patch descriptors (examples/plugin_minimal)",
+    &kVtable))

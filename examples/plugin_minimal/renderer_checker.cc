@@ -154,17 +154,11 @@ struct Checker : sdk::InstanceBase {
   std::vector<float> depth;
 };
 
-nv_status Create(const char* config_yaml, void** out_handle) {
-  return sdk::Create<Checker>(out_handle, [&] {
-    auto self = std::make_unique<Checker>();
-    ApplyYaml(config_yaml, "config", &self->options);
-    return self;
-  });
-}
-
-nv_status Configure(void* handle, const char* config_yaml) {
-  return sdk::Call<Checker>(
-      handle, [&](Checker& self) { ApplyYaml(config_yaml, "config", &self.options); });
+/// create and configure (sdk::CreateConfigured / sdk::Reconfigure in the
+/// vtable): errors go to last_error, a failed create leaves *out_handle NULL
+/// and a failed configure changes nothing.
+void ApplyConfig(Checker& self, const char* config_yaml) {
+  ApplyYaml(config_yaml, "config", &self.options);
 }
 
 nv_status LoadMap(void* handle, const char* map_dir) {
@@ -262,24 +256,23 @@ nv_status BuildMap(const nv_build_request* request, const char** out_metrics_yam
     progress.ReportOrThrow(1.0, "checker: wrote " + model);
     // Kept by the plugin until the next build_map on this thread.
     // model_file: the host checksums it into map.yaml (model_sha256).
-    sdk::SetBuildMetrics("model_file: checker.yaml\nchecker_square_size: " +
-                             std::to_string(o.square_size) + "\n",
-                         out_metrics_yaml);
+    sdk::SetBuildMetrics(
+        "model_file: checker.yaml\nchecker_square_size: " + std::to_string(o.square_size) + "\n",
+        out_metrics_yaml);
   });
 }
 
 // Static storage: the host keeps a pointer to this vtable. destroy and
 // last_error are the SDK's (sdk::Destroy, sdk::LastError).
-const nv_renderer_vtable_v1 kVtable = {Create, sdk::Destroy, Configure,     LoadMap,
-                                       Render, BuildMap,     sdk::LastError};
+constexpr auto kCreate = sdk::CreateConfigured<Checker, ApplyConfig>;
+constexpr auto kConfigure = sdk::Reconfigure<Checker, ApplyConfig>;
+const nv_renderer_vtable_v1 kVtable = {kCreate, sdk::Destroy, kConfigure,    LoadMap,
+                                       Render,  BuildMap,     sdk::LastError};
 
 }  // namespace
 
 // The only exported symbol. The name must match the file name
 // libnerfvins_renderer_checker.so.
-extern "C" NV_PLUGIN_EXPORT int nerfvins_plugin_v1(nv_plugin_v1* out) {
-  return sdk::FillPluginInfo(
-      out, sdk::RendererPluginInfo(
-               "checker", "1.0.0",
-               "example: an infinite checkerboard floor (examples/plugin_minimal)", &kVtable));
-}
+NV_PLUGIN_DEFINE_ENTRY_V1(sdk::RendererPluginInfo(
+    "checker", "1.0.0", "example: an infinite checkerboard floor (examples/plugin_minimal)",
+    &kVtable))

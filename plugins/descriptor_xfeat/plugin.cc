@@ -85,11 +85,7 @@ const nv_descriptor_vtable_v1 kVtable = {Create, sdk::Destroy, Configure, Detect
                                          sdk::LastError};
 
 }  // namespace
-}  // namespace nerfvins::xfeat
 
-extern "C" NV_PLUGIN_EXPORT int nerfvins_plugin_v1(nv_plugin_v1* out) {
-  namespace self = nerfvins::xfeat;
-  return nerfvins::sdk::FillPluginInfo(
-      out, nerfvins::sdk::DescriptorPluginInfo(self::kName, self::kVersion, self::kDescription,
-                                               &self::kVtable));
-}
+NV_PLUGIN_DEFINE_ENTRY_V1(sdk::DescriptorPluginInfo(kName, kVersion, kDescription, &kVtable))
+
+}  // namespace nerfvins::xfeat

@@ -110,19 +110,6 @@ void ApplyConfig(KeyframeRenderer& self, const char* yaml) {
   self.cache = std::move(cache);
 }
 
-nv_status Create(const char* config_yaml, void** out_handle) {
-  return sdk::Create<KeyframeRenderer>(out_handle, [&] {
-    auto self = std::make_unique<KeyframeRenderer>();
-    ApplyConfig(*self, config_yaml);
-    return self;
-  });
-}
-
-nv_status Configure(void* handle, const char* config_yaml) {
-  return sdk::Call<KeyframeRenderer>(
-      handle, [&](KeyframeRenderer& self) { ApplyConfig(self, config_yaml); });
-}
-
 nv_status LoadMap(void* handle, const char* map_dir) {
   return sdk::Call<KeyframeRenderer>(handle, [&](KeyframeRenderer& self) {
     sdk::CheckNotNull(map_dir, "map_dir");
@@ -236,15 +223,13 @@ nv_status BuildMap(const nv_build_request* request, const char** out_metrics_yam
   });
 }
 
-const nv_renderer_vtable_v1 kVtable = {Create, sdk::Destroy, Configure,     LoadMap,
-                                       Render, BuildMap,     sdk::LastError};
+constexpr auto kCreate = sdk::CreateConfigured<KeyframeRenderer, ApplyConfig>;
+constexpr auto kConfigure = sdk::Reconfigure<KeyframeRenderer, ApplyConfig>;
+const nv_renderer_vtable_v1 kVtable = {kCreate, sdk::Destroy, kConfigure,    LoadMap,
+                                       Render,  BuildMap,     sdk::LastError};
 
 }  // namespace
-}  // namespace nerfvins::keyframe
 
-extern "C" NV_PLUGIN_EXPORT int nerfvins_plugin_v1(nv_plugin_v1* out) {
-  namespace kf = nerfvins::keyframe;
-  return nerfvins::sdk::FillPluginInfo(
-      out,
-      nerfvins::sdk::RendererPluginInfo(kf::kName, kf::kVersion, kf::kDescription, &kf::kVtable));
-}
+NV_PLUGIN_DEFINE_ENTRY_V1(sdk::RendererPluginInfo(kName, kVersion, kDescription, &kVtable))
+
+}  // namespace nerfvins::keyframe

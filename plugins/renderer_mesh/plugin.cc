@@ -62,19 +62,6 @@ void ApplyConfig(MeshRenderer& self, const char* yaml) {
   self.scene = std::move(scene);
 }
 
-nv_status Create(const char* config_yaml, void** out_handle) {
-  return sdk::Create<MeshRenderer>(out_handle, [&] {
-    auto self = std::make_unique<MeshRenderer>();
-    ApplyConfig(*self, config_yaml);
-    return self;
-  });
-}
-
-nv_status Configure(void* handle, const char* config_yaml) {
-  return sdk::Call<MeshRenderer>(handle,
-                                 [&](MeshRenderer& self) { ApplyConfig(self, config_yaml); });
-}
-
 nv_status LoadMap(void* handle, const char* map_dir) {
   return sdk::Call<MeshRenderer>(handle, [&](MeshRenderer& self) {
     sdk::CheckNotNull(map_dir, "map_dir");
@@ -197,15 +184,13 @@ nv_status BuildMap(const nv_build_request* request, const char** out_metrics_yam
   });
 }
 
-const nv_renderer_vtable_v1 kVtable = {Create, sdk::Destroy, Configure,     LoadMap,
-                                       Render, BuildMap,     sdk::LastError};
+constexpr auto kCreate = sdk::CreateConfigured<MeshRenderer, ApplyConfig>;
+constexpr auto kConfigure = sdk::Reconfigure<MeshRenderer, ApplyConfig>;
+const nv_renderer_vtable_v1 kVtable = {kCreate, sdk::Destroy, kConfigure,    LoadMap,
+                                       Render,  BuildMap,     sdk::LastError};
 
 }  // namespace
-}  // namespace nerfvins::mesh
 
-extern "C" NV_PLUGIN_EXPORT int nerfvins_plugin_v1(nv_plugin_v1* out) {
-  namespace mesh = nerfvins::mesh;
-  return nerfvins::sdk::FillPluginInfo(
-      out, nerfvins::sdk::RendererPluginInfo(mesh::kName, mesh::kVersion, mesh::kDescription,
-                                             &mesh::kVtable));
-}
+NV_PLUGIN_DEFINE_ENTRY_V1(sdk::RendererPluginInfo(kName, kVersion, kDescription, &kVtable))
+
+}  // namespace nerfvins::mesh

@@ -200,7 +200,4 @@ const nv_renderer_vtable_v1 kVtable = {Create, sdk::Destroy, Configure,     Load
 
 }  // namespace
 
-extern "C" NV_PLUGIN_EXPORT int nerfvins_plugin_v1(nv_plugin_v1* out) {
-  return sdk::FillPluginInfo(out,
-                             sdk::RendererPluginInfo("nerf", kVersion, kDescription, &kVtable));
-}
+NV_PLUGIN_DEFINE_ENTRY_V1(sdk::RendererPluginInfo("nerf", kVersion, kDescription, &kVtable))

@@ -76,6 +76,35 @@ TEST(PluginHelpers, CreateCallDestroyLastError) {
   Destroy(nullptr);  // no-op
 }
 
+/// "value: N" sets value; anything else is an error that changes nothing.
+void ApplyThingConfig(Thing& t, const char* yaml) {
+  CheckNotNull(yaml, "config_yaml");
+  const std::string text(yaml);
+  if (text.empty()) return;
+  if (text.rfind("value: ", 0) != 0) Fail(NV_ERR_INVALID_ARGUMENT, "unknown key in '" + text + "'");
+  t.value = std::stoi(text.substr(7));
+}
+
+TEST(PluginHelpers, CreateConfiguredAndReconfigure) {
+  constexpr auto create = CreateConfigured<Thing, ApplyThingConfig>;
+  constexpr auto configure = Reconfigure<Thing, ApplyThingConfig>;
+  void* h = reinterpret_cast<void*>(0x1);
+  EXPECT_EQ(create("colour: red", &h), NV_ERR_INVALID_ARGUMENT);
+  EXPECT_EQ(h, nullptr);
+  EXPECT_STREQ(LastError(nullptr), "unknown key in 'colour: red'");
+  EXPECT_EQ(create(nullptr, &h), NV_ERR_INVALID_ARGUMENT);
+  EXPECT_STREQ(LastError(nullptr), "config_yaml is NULL");
+  ASSERT_EQ(create("value: 3", &h), NV_OK);
+  EXPECT_EQ(static_cast<Thing*>(static_cast<InstanceBase*>(h))->value, 3);
+  EXPECT_EQ(configure(h, "value: 8"), NV_OK);
+  EXPECT_EQ(static_cast<Thing*>(static_cast<InstanceBase*>(h))->value, 8);
+  EXPECT_EQ(configure(h, "nope"), NV_ERR_INVALID_ARGUMENT);
+  EXPECT_STREQ(LastError(h), "unknown key in 'nope'");
+  EXPECT_EQ(static_cast<Thing*>(static_cast<InstanceBase*>(h))->value, 8);
+  EXPECT_EQ(configure(nullptr, "value: 1"), NV_ERR_INVALID_ARGUMENT);
+  Destroy(h);
+}
+
 TEST(PluginHelpers, ThreadErrorsAreThreadLocal) {
   ThreadErrors().Set(NV_ERR_INTERNAL, "main thread");
   std::string other;

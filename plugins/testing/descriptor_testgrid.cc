@@ -86,17 +86,7 @@ struct TestGrid : sdk::InstanceBase {
   std::vector<uint8_t> descriptors;
 };
 
-nv_status Create(const char* yaml, void** out) {
-  return sdk::Create<TestGrid>(out, [&] {
-    auto self = std::make_unique<TestGrid>();
-    ApplyYaml(yaml, &self->options);
-    return self;
-  });
-}
-
-nv_status Configure(void* h, const char* yaml) {
-  return sdk::Call<TestGrid>(h, [&](TestGrid& self) { ApplyYaml(yaml, &self.options); });
-}
+void ApplyConfig(TestGrid& self, const char* yaml) { ApplyYaml(yaml, &self.options); }
 
 nv_status Detect(void* h, const nv_image* image, const nv_image* mask, int32_t max_features,
                  nv_features* out) {
@@ -166,14 +156,12 @@ nv_status Detect(void* h, const nv_image* image, const nv_image* mask, int32_t m
   });
 }
 
-const nv_descriptor_vtable_v1 kVtable = {Create, sdk::Destroy, Configure, Detect, sdk::LastError};
+constexpr auto kCreate = sdk::CreateConfigured<TestGrid, ApplyConfig>;
+constexpr auto kConfigure = sdk::Reconfigure<TestGrid, ApplyConfig>;
+const nv_descriptor_vtable_v1 kVtable = {kCreate, sdk::Destroy, kConfigure, Detect, sdk::LastError};
 
 }  // namespace
 
-extern "C" NV_PLUGIN_EXPORT int nerfvins_plugin_v1(nv_plugin_v1* out) {
-  return sdk::FillPluginInfo(
-      out,
-      sdk::DescriptorPluginInfo(
-          "testgrid", "0.0.1",
-          "test plugin (plugins/testing): grid keypoints + binary patch descriptor", &kVtable));
-}
+NV_PLUGIN_DEFINE_ENTRY_V1(sdk::DescriptorPluginInfo(
+    "testgrid", "0.0.1", "test plugin (plugins/testing): grid keypoints + binary patch descriptor",
+    &kVtable))

@@ -34,6 +34,4 @@ const nv_renderer_vtable_v1 kVtable = [] {
 
 }  // namespace
 
-extern "C" NV_PLUGIN_EXPORT int nerfvins_plugin_v1(nv_plugin_v1* out) {
-  return nerfvins::sdk::FillPluginInfo(out, nerfvins::testing_plugins::StubInfo("stub", &kVtable));
-}
+NV_PLUGIN_DEFINE_ENTRY_V1(nerfvins::testing_plugins::StubInfo("stub", &kVtable))

@@ -13,10 +13,13 @@
 //   * sdk::Guard(store, fn): runs fn, catches every exception and returns an
 //     nv_status. fn may return void (success) or nv_status.
 //   * sdk::InstanceBase + sdk::Create / sdk::Call / sdk::Destroy /
-//     sdk::LastError: the boilerplate of every vtable function.
+//     sdk::LastError: the boilerplate of every vtable function;
+//     sdk::CreateConfigured / sdk::Reconfigure: create + configure from one
+//     "apply the config" function.
 //   * sdk::FillPluginInfo: writes the entry-point struct without writing past
 //     the host's struct_size; sdk::RendererPluginInfo / DescriptorPluginInfo
-//     make that struct.
+//     make that struct; NV_PLUGIN_DEFINE_ENTRY_V1(info) defines the entry
+//     point with it.
 //   * sdk::SetBuildMetrics: the metrics text build_map returns.
 //   * Checks and conversions of the ABI value types (camera, pose, image,
 //     mask, keypoints).
@@ -281,6 +284,25 @@ inline nv_status CallStatic(Fn&& fn) noexcept {
   return Guard(ThreadErrors(), std::forward<Fn>(fn));
 }
 
+/// create() and configure() of an instance type T (default-constructible) that
+/// a config document is applied to by one function,
+/// `void Apply(T& self, const char* config_yaml)`, which throws on a bad
+/// config and changes nothing then (all or nothing). The vtable then reads
+///   {sdk::CreateConfigured<Mine, ApplyConfig>, sdk::Destroy,
+///    sdk::Reconfigure<Mine, ApplyConfig>, ...}
+template <typename T, void (*Apply)(T&, const char*)>
+inline nv_status CreateConfigured(const char* config_yaml, void** out_handle) noexcept {
+  return Create<T>(out_handle, [&] {
+    auto self = std::make_unique<T>();
+    Apply(*self, config_yaml);
+    return self;
+  });
+}
+template <typename T, void (*Apply)(T&, const char*)>
+inline nv_status Reconfigure(void* handle, const char* config_yaml) noexcept {
+  return Call<T>(handle, [&](T& self) { Apply(self, config_yaml); });
+}
+
 // --------------------------------------------------------------------------
 // The entry point
 // --------------------------------------------------------------------------
@@ -519,5 +541,18 @@ class Progress {
 
 }  // namespace sdk
 }  // namespace nerfvins
+
+/// Defines the plugin's one exported symbol, nerfvins_plugin_v1, from an
+/// nv_plugin_v1 value, at namespace scope (not inside an unnamed namespace):
+///   NV_PLUGIN_DEFINE_ENTRY_V1(
+///       nerfvins::sdk::RendererPluginInfo(kName, kVersion, kDescription, &kVtable))
+/// expands to
+///   extern "C" NV_PLUGIN_EXPORT int nerfvins_plugin_v1(nv_plugin_v1* out) {
+///     return nerfvins::sdk::FillPluginInfo(out, <info>);
+///   }
+#define NV_PLUGIN_DEFINE_ENTRY_V1(info)                                   \
+  extern "C" NV_PLUGIN_EXPORT int nerfvins_plugin_v1(nv_plugin_v1* out) { \
+    return ::nerfvins::sdk::FillPluginInfo(out, (info));                  \
+  }
 
 #endif  // NERFVINS_PLUGIN_HELPERS_HPP_
