@@ -124,6 +124,23 @@ TEST(Keyframes, FieldErrorsNameTheKey) {
   EXPECT_NE(r.status().message().find("empty"), std::string::npos) << r.status().message();
 }
 
+TEST(Keyframes, FrameCamerasKeepTheTopLevelFocalLengths) {
+  // The reader before the SDK's took fl_y := fl_x for frames without their own
+  // intrinsics; a map's fl_y must reach training as written.
+  const std::string dir = testkit::MakeTempDir("fl_y");
+  WriteText(dir + "/transforms.json",
+            R"({"fl_x": 50, "fl_y": 47.5, "cx": 12, "cy": 8, "w": 24, "h": 16, "frames": [
+      {"file_path": "a.png", "transform_matrix": [[1,0,0,0],[0,-1,0,0],[0,0,-1,0],[0,0,0,1]]},
+      {"file_path": "b.png", "fl_y": 46.0,
+       "transform_matrix": [[1,0,0,0],[0,-1,0,0],[0,0,-1,0],[0,0,0,1]]}]})");
+  auto r = LoadKeyframes(dir, false);
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  EXPECT_DOUBLE_EQ(r->frames[0].camera.fx(), 50.0);
+  EXPECT_DOUBLE_EQ(r->frames[0].camera.fy(), 47.5);
+  EXPECT_DOUBLE_EQ(r->frames[1].camera.fx(), 50.0);
+  EXPECT_DOUBLE_EQ(r->frames[1].camera.fy(), 46.0);
+}
+
 TEST(Keyframes, BearingsMatchCamera) {
   const Camera cam = SyntheticCamera(Tiny());
   const BearingTable t = ComputeBearings(cam);
