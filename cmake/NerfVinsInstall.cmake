@@ -6,6 +6,7 @@
 #   nerfvins_add_executable  -> <p>/bin/<tool>
 #   nerfvins_add_plugin      -> <p>/lib/nerfvins/plugins/libnerfvins_<kind>_<name>.so
 #   plugins/sdk              -> <p>/include/nerfvins/{plugin_abi.h,plugin_helpers.hpp,sdk/*.h}
+#                               (the C ABI, the helpers, the C++ core incl. map_folder.h)
 #   proto/                   -> <p>/share/nerfvins/proto/nerfvins/v1/*.proto
 #   client/                  -> <p>/include/nerfvins/{client.h,client_proto.h}
 # This file adds, at the end of the top-level directory (the targets exist then):
@@ -14,7 +15,8 @@
 #   NerfVins::client         -> <p>/lib/libnerfvins_client.a + the two static libraries it
 #                               links (libnerfvins_service_convert.a, libnerfvins_sensor.a)
 #   the CMake package        -> <p>/lib/cmake/NerfVins/ (NerfVinsConfig.cmake, version file,
-#                               NerfVinsTargets.cmake = NerfVins::plugin_sdk,
+#                               NerfVinsTargets.cmake = NerfVins::plugin_sdk (the static
+#                               SDK library <p>/lib/libnerfvins_sdk.a),
 #                               NerfVinsProtoTargets.cmake = NerfVins::proto,
 #                               NerfVinsClientTargets.cmake = NerfVins::client,
 #                               NerfVinsPluginHelpers.cmake = nerfvins_configure_plugin())

@@ -95,8 +95,7 @@ TEST(Keyframes, FieldErrorsNameTheKey) {
   WriteText(dir + "/transforms.json", head + R"({"file_path": "a.png"}]})");
   auto r = LoadKeyframes(dir, false);
   ASSERT_FALSE(r.ok());
-  EXPECT_NE(r.status().message().find("frames[0]: missing key 'transform_matrix'"),
-            std::string::npos)
+  EXPECT_NE(r.status().message().find("frames[0].transform_matrix: missing"), std::string::npos)
       << r.status().message();
   WriteText(
       dir + "/transforms.json",
@@ -111,7 +110,8 @@ TEST(Keyframes, FieldErrorsNameTheKey) {
           R"({"file_path": "a.png", "transform_matrix": [[2,0,0,0],[0,2,0,0],[0,0,2,0],[0,0,0,1]]}]})");
   r = LoadKeyframes(dir, false);
   ASSERT_FALSE(r.ok());
-  EXPECT_NE(r.status().message().find("not a rotation"), std::string::npos) << r.status().message();
+  EXPECT_NE(r.status().message().find("not orthonormal with det +1"), std::string::npos)
+      << r.status().message();
   WriteText(dir + "/transforms.json",
             R"({"cx": 12, "cy": 8, "w": 24, "h": 16, "frames": [{"file_path": "a.png",
       "transform_matrix": [[1,0,0,0],[0,1,0,0],[0,0,1,0],[0,0,0,1]]}]})");
@@ -122,6 +122,23 @@ TEST(Keyframes, FieldErrorsNameTheKey) {
   r = LoadKeyframes(dir, false);
   ASSERT_FALSE(r.ok());
   EXPECT_NE(r.status().message().find("empty"), std::string::npos) << r.status().message();
+}
+
+TEST(Keyframes, FrameCamerasKeepTheTopLevelFocalLengths) {
+  // The reader before the SDK's took fl_y := fl_x for frames without their own
+  // intrinsics; a map's fl_y must reach training as written.
+  const std::string dir = testkit::MakeTempDir("fl_y");
+  WriteText(dir + "/transforms.json",
+            R"({"fl_x": 50, "fl_y": 47.5, "cx": 12, "cy": 8, "w": 24, "h": 16, "frames": [
+      {"file_path": "a.png", "transform_matrix": [[1,0,0,0],[0,-1,0,0],[0,0,-1,0],[0,0,0,1]]},
+      {"file_path": "b.png", "fl_y": 46.0,
+       "transform_matrix": [[1,0,0,0],[0,-1,0,0],[0,0,-1,0],[0,0,0,1]]}]})");
+  auto r = LoadKeyframes(dir, false);
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  EXPECT_DOUBLE_EQ(r->frames[0].camera.fx(), 50.0);
+  EXPECT_DOUBLE_EQ(r->frames[0].camera.fy(), 47.5);
+  EXPECT_DOUBLE_EQ(r->frames[1].camera.fx(), 50.0);
+  EXPECT_DOUBLE_EQ(r->frames[1].camera.fy(), 46.0);
 }
 
 TEST(Keyframes, BearingsMatchCamera) {

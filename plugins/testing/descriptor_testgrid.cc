@@ -86,17 +86,7 @@ struct TestGrid : sdk::InstanceBase {
   std::vector<uint8_t> descriptors;
 };
 
-nv_status Create(const char* yaml, void** out) {
-  return sdk::Create<TestGrid>(out, [&] {
-    auto self = std::make_unique<TestGrid>();
-    ApplyYaml(yaml, &self->options);
-    return self;
-  });
-}
-void Destroy(void* h) { sdk::Destroy(h); }
-nv_status Configure(void* h, const char* yaml) {
-  return sdk::Call<TestGrid>(h, [&](TestGrid& self) { ApplyYaml(yaml, &self.options); });
-}
+void ApplyConfig(TestGrid& self, const char* yaml) { ApplyYaml(yaml, &self.options); }
 
 nv_status Detect(void* h, const nv_image* image, const nv_image* mask, int32_t max_features,
                  nv_features* out) {
@@ -166,22 +156,12 @@ nv_status Detect(void* h, const nv_image* image, const nv_image* mask, int32_t m
   });
 }
 
-const char* LastError(void* h) { return sdk::LastError(h); }
-
-const nv_descriptor_vtable_v1 kVtable = {Create, Destroy, Configure, Detect, LastError};
+constexpr auto kCreate = sdk::CreateConfigured<TestGrid, ApplyConfig>;
+constexpr auto kConfigure = sdk::Reconfigure<TestGrid, ApplyConfig>;
+const nv_descriptor_vtable_v1 kVtable = {kCreate, sdk::Destroy, kConfigure, Detect, sdk::LastError};
 
 }  // namespace
 
-extern "C" NV_PLUGIN_EXPORT int nerfvins_plugin_v1(nv_plugin_v1* out) {
-  nv_plugin_v1 info{};
-  info.struct_size = sizeof(info);
-  info.abi_major = NV_ABI_MAJOR;
-  info.abi_minor = NV_ABI_MINOR;
-  info.kind = NV_KIND_DESCRIPTOR;
-  info.name = "testgrid";
-  info.version = "0.0.1";
-  info.description = "test plugin (plugins/testing): grid keypoints + binary patch descriptor";
-  info.renderer = nullptr;
-  info.descriptor = &kVtable;
-  return sdk::FillPluginInfo(out, info);
-}
+NV_PLUGIN_DEFINE_ENTRY_V1(sdk::DescriptorPluginInfo(
+    "testgrid", "0.0.1", "test plugin (plugins/testing): grid keypoints + binary patch descriptor",
+    &kVtable))
