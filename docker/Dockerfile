@@ -1,4 +1,3 @@
-# syntax=docker/dockerfile:1
 # NeRF-VINS localization server image (multi-stage, Debian bookworm).
 #
 #   docker build -f docker/Dockerfile -t nerfvins/server .              # from the repository root
@@ -14,8 +13,11 @@
 #            (nerfvins-server, nerfvins-client, nerfvins-health-probe, the tools)
 #            and the plugins (/opt/nerfvins/lib/nerfvins/plugins, found by the
 #            server next to its binary). Runs as the unprivileged user
-#            `nerfvins` (uid 10001); listens on 0.0.0.0:50051; HEALTHCHECK via
-#            nerfvins-health-probe (grpc.health.v1).
+#            `nerfvins` (uid 10001); listens on 0.0.0.0:50051 with TLS and
+#            bearer-token auth (docker/config/server.yaml; the certificate and
+#            token come from the secrets volume that docker/secrets-init.sh
+#            fills on first start); HEALTHCHECK via nerfvins-health-probe
+#            (grpc.health.v1 over TLS).
 #   lb       runtime + Debian's nginx, rendering docker/nginx/nginx.conf.template
 #            for the replicas named in NERFVINS_LB_BACKENDS.
 # See docker/README.md.
@@ -71,8 +73,9 @@ ARG DEBIAN_FRONTEND=noninteractive
 # libspdlog1.10 libyaml-cpp0.7 (+ libc6 libgcc-s1 libstdc++6, already in slim);
 # plugins that link more (e.g. opencv_dnn) extend it automatically.
 COPY --from=build /opt/nerfvins/share/nerfvins/runtime-packages.txt /tmp/runtime-packages.txt
+# openssl: docker/secrets-init.sh makes the deployment's CA, certificate and token.
 RUN apt-get update -q \
- && xargs -a /tmp/runtime-packages.txt apt-get install -y -q --no-install-recommends ca-certificates \
+ && xargs -a /tmp/runtime-packages.txt apt-get install -y -q --no-install-recommends ca-certificates openssl \
  && rm -rf /var/lib/apt/lists/* /tmp/runtime-packages.txt
 COPY --from=build /opt/nerfvins /opt/nerfvins
 # Every binary and plugin must resolve all its libraries here.
@@ -84,18 +87,20 @@ RUN useradd --system --uid 10001 --user-group --home-dir /var/lib/nerfvins --cre
       --shell /usr/sbin/nologin nerfvins \
  && mkdir -p /etc/nerfvins /data/maps /data/results \
  && chown nerfvins:nerfvins /data/results
-# The container's server config: listens on 0.0.0.0:50051, maps from /data/maps.
+# The container's server config: listens on 0.0.0.0:50051 (TLS + token), maps from /data/maps.
 COPY docker/config/server.yaml /etc/nerfvins/server.yaml
+COPY docker/secrets-init.sh /opt/nerfvins/share/nerfvins/secrets-init.sh
+RUN mkdir -p /var/lib/nerfvins/secrets && chown nerfvins:nerfvins /var/lib/nerfvins/secrets
 
 ENV PATH=/opt/nerfvins/bin:$PATH \
     NERFVINS_HEALTH_ADDRESS=127.0.0.1:50051 \
-    NERFVINS_HEALTH_ARGS=""
+    NERFVINS_HEALTH_ARGS="--tls --ca-file /var/lib/nerfvins/secrets/ca.crt --server-name localhost"
 USER nerfvins
 WORKDIR /data
 EXPOSE 50051
 STOPSIGNAL SIGTERM
 # Exit 0 only while the server reports SERVING (it turns NOT_SERVING when it
-# starts shutting down). NERFVINS_HEALTH_ARGS adds e.g. "--tls --ca-file ...".
+# starts shutting down). NERFVINS_HEALTH_ARGS: TLS with the deployment's CA.
 HEALTHCHECK --interval=10s --timeout=5s --start-period=30s --retries=3 \
   CMD nerfvins-health-probe --address "$NERFVINS_HEALTH_ADDRESS" --timeout 3 --quiet $NERFVINS_HEALTH_ARGS
 ENTRYPOINT ["nerfvins-server"]
@@ -113,8 +118,8 @@ ENV NERFVINS_LB_BACKENDS="server-1:50051 server-2:50051 server-3:50051" \
     NERFVINS_LB_LISTEN=0.0.0.0:50051 \
     NERFVINS_LB_RUNTIME_DIR=/tmp/nginx
 USER nerfvins
-# The probe goes through nginx to a replica's health service.
+# The probe goes through nginx (TLS) to a replica's health service.
 HEALTHCHECK --interval=10s --timeout=5s --start-period=10s --retries=3 \
-  CMD nerfvins-health-probe --address 127.0.0.1:50051 --timeout 3 --quiet
+  CMD nerfvins-health-probe --address 127.0.0.1:50051 --timeout 3 --quiet $NERFVINS_HEALTH_ARGS
 ENTRYPOINT ["/opt/nerfvins/share/nerfvins/nginx/lb-entrypoint.sh"]
 CMD []

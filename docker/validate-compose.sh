@@ -6,7 +6,12 @@
 #      lb depends on every replica being healthy and names each in
 #      NERFVINS_LB_BACKENDS;
 #   3. with docker-compose.jetson.yml: runtime nvidia, platform linux/arm64;
-#   4. the commented GPU reservation, uncommented, is valid too.
+#   4. the commented GPU reservation, uncommented, is valid too;
+#   5. secure by default (issue 17): docker/config/server.yaml has TLS and a
+#      token file and no `insecure: true`; every server mounts the secrets
+#      volume read-only, waits for nerfvins-secrets (secrets-init.sh) and
+#      health-checks over TLS; lb speaks TLS to clients and replicas;
+#   6. the host-network override (docker-compose.hostnet.yml) is valid.
 # Every service must have a healthcheck. Exit 0 = valid, 1 = invalid,
 # 77 = docker-compose is not installed (ctest SKIP_RETURN_CODE).
 #   docker/validate-compose.sh [--compose /path/to/docker-compose]
@@ -16,7 +21,7 @@ compose="$(command -v docker-compose || true)"
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --compose) compose="$2"; shift ;;
-    -h|--help) sed -n '2,13p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,18p' "$0"; exit 0 ;;
     *) echo "validate-compose.sh: unknown argument '$1'" >&2; exit 2 ;;
   esac
   shift
@@ -74,8 +79,26 @@ for target, ro in (("/data/maps", True), ("/etc/nerfvins", True), ("/data/result
 if srv["build"]["target"] != "runtime": fail("nerfvins-server builds the runtime stage")
 ' "${f[@]}" || status=1
 
+check "secure defaults" '
+cfg = yaml.safe_load(open("'"$here"'/config/server.yaml"))
+if not cfg.get("tls", {}).get("cert_file") or not cfg["tls"].get("key_file"): fail("server.yaml: TLS is off")
+if not cfg.get("auth", {}).get("token_file") and not cfg.get("auth", {}).get("tokens"): fail("server.yaml: auth is off")
+if cfg.get("insecure"): fail("server.yaml: insecure: true")
+if cfg.get("auth", {}).get("public_reflection"): fail("server.yaml: reflection without a token")
+sec = s["nerfvins-secrets"]
+if "secrets-init.sh" not in " ".join(sec.get("entrypoint", [])): fail("nerfvins-secrets must run secrets-init.sh")
+srv = s["nerfvins-server"]
+vols = [v if isinstance(v, str) else "%s:%s%s" % (v.get("source"), v.get("target"), ":ro" if v.get("read_only") else "") for v in srv["volumes"]]
+m = [v for v in vols if ":/var/lib/nerfvins/secrets" in v]
+if not m or not m[0].endswith(":ro"): fail("nerfvins-server must mount the secrets volume read-only")
+if srv.get("depends_on", {}).get("nerfvins-secrets", {}).get("condition") != "service_completed_successfully":
+    fail("nerfvins-server must wait for nerfvins-secrets")
+if "--tls" not in srv.get("environment", {}).get("NERFVINS_HEALTH_ARGS", ""): fail("the health check must use TLS")
+print("[compose] secure defaults: TLS %s + %s, token file %s" % (cfg["tls"]["cert_file"], cfg["tls"]["key_file"], cfg["auth"]["token_file"]))
+' "${f[@]}" || status=1
+
 check "profile lb" '
-reps = ["server-1", "server-2", "server-3"]
+reps = ["server-1", "server-2"]
 for n in reps + ["lb"]:
     if s[n].get("profiles") != ["lb"]: fail(n + " must be in profile lb only")
 lb = s["lb"]
@@ -85,7 +108,16 @@ if sorted(backends) != sorted(r + ":50051" for r in reps): fail("NERFVINS_LB_BAC
 deps = lb.get("depends_on", {})
 for r in reps:
     if deps.get(r, {}).get("condition") != "service_healthy": fail("lb must wait for %s to be healthy" % r)
+env = lb["environment"]
+if not env.get("NERFVINS_LB_TLS_CERT") or not env.get("NERFVINS_LB_UPSTREAM_CA"): fail("lb must speak TLS both ways")
 ' "${f[@]}" --profile lb || status=1
+
+check "host-network override" '
+for n in ["nerfvins-server", "server-1", "server-2", "lb", "nerfvins-secrets"]:
+    if s[n].get("network_mode") != "host": fail(n + " must use the host network")
+if sorted(s["lb"]["environment"]["NERFVINS_LB_BACKENDS"].split()) != ["127.0.0.1:50061", "127.0.0.1:50062"]:
+    fail("lb backends must be the replicas on loopback")
+' "${f[@]}" -f "$here/docker-compose.hostnet.yml" --profile lb || status=1
 
 check "jetson override" '
 srv = s["nerfvins-server"]

@@ -1,4 +1,4 @@
-nerfvins_add_subdirs(testkit integration e2e)
+nerfvins_add_subdirs(testkit integration e2e security)
 nerfvins_add_subdirs(install)  # the installed package + out-of-tree plugin example (h13)
 
 # Every tracked C/C++ file matches .clang-format (CI fails on one that does not).

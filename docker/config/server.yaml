@@ -3,20 +3,43 @@
 # read-only at /etc/nerfvins, so edit this file or point NERFVINS_CONFIG_DIR at
 # a folder with your own server.yaml). Keys: server/service/server_options.h.
 #
-# Relative paths resolve against /etc/nerfvins (this file's folder), so a
-# token file or TLS certificates can sit beside it.
+# Relative paths resolve against /etc/nerfvins (this file's folder).
+#
+# Secure by default (issue 17): TLS and bearer-token auth are on. The
+# certificate, its key and the token are made on first start by
+# docker/secrets-init.sh (compose service nerfvins-secrets) in the volume
+# mounted at /var/lib/nerfvins/secrets; nothing secret is in the image or the
+# repository. Plaintext needs an explicit `insecure: true` (and the server
+# warns loudly).
 
 listen: "0.0.0.0:50051"      # all interfaces of the container; publish the port in compose
 
-tls:                         # e.g. cert_file: tls/server.crt, key_file: tls/server.key
-  cert_file: ""
-  key_file: ""
+tls:
+  cert_file: /var/lib/nerfvins/secrets/server.crt
+  key_file: /var/lib/nerfvins/secrets/server.key
+insecure: false
 
-auth:                        # e.g. token_file: tokens.txt (one token per line)
+auth:
   tokens: []
-  token_file: ""
+  token_file: /var/lib/nerfvins/secrets/tokens.txt
+  min_token_length: 32
+  public_health: true        # the container health check and load balancers probe it
+  public_reflection: false   # reflection needs the token
+  max_failures_per_minute: 30
 
 max_sessions: 16
+limits:
+  open_timeout_s: 5
+  idle_timeout_s: 60
+  max_sessions_per_peer: 0   # behind the lb profile every session comes from nginx
+  max_sessions_per_token: 0
+  not_serving_when_full: false
+  max_image_pixels: 16777216
+  slow_reader: end
+  slow_reader_timeout_s: 10
+client_overrides:
+  allowed_keys: [tracker.num_features, tracker.fast_threshold, msckf.pixel_sigma,
+                 slam.max_features, zupt.enabled]
 max_message_bytes: 16777216
 
 keepalive:

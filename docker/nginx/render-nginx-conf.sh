@@ -4,6 +4,7 @@
 #   render-nginx-conf.sh --listen ADDR --backend HOST:PORT [--backend HOST:PORT ...]
 #                        --runtime-dir DIR [--workers N|auto] [--error-log PATH|stderr]
 #                        [--access-log PATH|off] [--template FILE]
+#                        [--tls-cert PEM --tls-key PEM] [--upstream-ca PEM [--upstream-name NAME]]
 #
 # --listen       nginx's listen address (host:port or port), HTTP/2 cleartext
 # --backend      a nerfvins-server replica (repeat; at least one)
@@ -12,10 +13,16 @@
 # --workers      worker_processes (default auto)
 # --error-log    default <runtime-dir>/error.log ("stderr" for containers)
 # --access-log   default <runtime-dir>/access.log ("off" to disable)
+# --tls-cert/--tls-key  nginx listens with TLS (HTTP/2 over TLS) with this
+#                certificate and key (default: cleartext h2c)
+# --upstream-ca  the replicas speak TLS: grpcs:// upstreams, verified against
+#                this CA, expecting --upstream-name (default localhost) in
+#                their certificates (default: grpc:// cleartext)
 set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")" && pwd)"
 template="$here/nginx.conf.template"
 listen="" runtime_dir="" workers="auto" error_log="" access_log=""
+tls_cert="" tls_key="" upstream_ca="" upstream_name="localhost"
 backends=()
 die() { echo "render-nginx-conf.sh: $*" >&2; exit 2; }
 while [[ $# -gt 0 ]]; do
@@ -27,7 +34,11 @@ while [[ $# -gt 0 ]]; do
     --error-log) error_log="${2:-}"; shift ;;
     --access-log) access_log="${2:-}"; shift ;;
     --template) template="${2:-}"; shift ;;
-    -h|--help) sed -n '2,13p' "$0"; exit 0 ;;
+    --tls-cert) tls_cert="${2:-}"; shift ;;
+    --tls-key) tls_key="${2:-}"; shift ;;
+    --upstream-ca) upstream_ca="${2:-}"; shift ;;
+    --upstream-name) upstream_name="${2:-}"; shift ;;
+    -h|--help) sed -n '2,20p' "$0"; exit 0 ;;
     *) die "unknown argument '$1' (see --help)" ;;
   esac
   shift
@@ -39,7 +50,10 @@ done
 [[ -f "$template" ]] || die "template '$template' not found"
 [[ "$workers" == auto || "$workers" =~ ^[1-9][0-9]*$ ]] || die "--workers must be auto or a positive number, got '$workers'"
 # Values go into an nginx config: no whitespace, quotes, semicolons or braces.
-for v in "$listen" "$runtime_dir" "${backends[@]}" "$error_log" "$access_log"; do
+if [[ -n "$tls_cert" && -z "$tls_key" ]] || [[ -z "$tls_cert" && -n "$tls_key" ]]; then
+  die "--tls-cert and --tls-key go together"
+fi
+for v in "$listen" "$runtime_dir" "${backends[@]}" "$error_log" "$access_log" "$tls_cert" "$tls_key" "$upstream_ca" "$upstream_name"; do
   [[ "$v" =~ [[:space:]\;\{\}\"\'] ]] && die "value '$v' contains a character nginx would misread"
 done
 for b in "${backends[@]}"; do
@@ -57,6 +71,16 @@ for b in "${backends[@]}"; do
 done
 server_lines="${server_lines%$'\n'}"
 
+listen_tls="" server_tls="" upstream_scheme="grpc" upstream_tls=""
+if [[ -n "$tls_cert" ]]; then
+  listen_tls=" ssl"
+  server_tls="    ssl_certificate $tls_cert;"$'\n'"    ssl_certificate_key $tls_key;"$'\n'"    ssl_protocols TLSv1.2 TLSv1.3;"
+fi
+if [[ -n "$upstream_ca" ]]; then
+  upstream_scheme="grpcs"
+  upstream_tls="      grpc_ssl_verify on;"$'\n'"      grpc_ssl_trusted_certificate $upstream_ca;"$'\n'"      grpc_ssl_name $upstream_name;"$'\n'"      grpc_ssl_server_name on;"
+fi
+
 out="$(<"$template")"
 out="${out//@LISTEN@/$listen}"
 out="${out//@RUNTIME_DIR@/$runtime_dir}"
@@ -64,6 +88,10 @@ out="${out//@WORKERS@/$workers}"
 out="${out//@ERROR_LOG@/$error_log}"
 out="${out//@ACCESS_LOG@/$access_log}"
 out="${out//@BACKENDS@/$server_lines}"
+out="${out//@LISTEN_TLS@/$listen_tls}"
+out="${out//@SERVER_TLS@/$server_tls}"
+out="${out//@UPSTREAM_SCHEME@/$upstream_scheme}"
+out="${out//@UPSTREAM_TLS@/$upstream_tls}"
 if grep -qE '@[A-Z_]+@' <<<"$out"; then
   die "unreplaced token in $template: $(grep -oE '@[A-Z_]+@' <<<"$out" | sort -u | tr '\n' ' ')"
 fi

@@ -12,9 +12,14 @@ Status InitializerOptions::Validate(const std::string& prefix) const {
     os << prefix << "." << field << " must be " << rule << ", got " << v;
     return InvalidArgumentError(os.str());
   };
-  if (!(window_s > 0)) return err("window_s", "> 0", window_s);
-  if (!(still_accel_std > 0)) return err("still_accel_std", "> 0", still_accel_std);
-  if (!(still_gyro_std > 0)) return err("still_gyro_std", "> 0", still_gyro_std);
+  // Upper bounds: session overrides come from clients (issue 17); the
+  // window is the IMU the initializer buffers.
+  if (!(window_s > 0 && window_s <= 10)) return err("window_s", "in (0, 10]", window_s);
+  if (!(still_accel_std > 0 && still_accel_std <= 100))
+    return err("still_accel_std", "in (0, 100]", still_accel_std);
+  if (!(still_gyro_std > 0 && still_gyro_std <= 100))
+    return err("still_gyro_std", "in (0, 100]", still_gyro_std);
+  if (!std::isfinite(jerk_accel_std)) return err("jerk_accel_std", "finite", jerk_accel_std);
   if (require_jerk && !(jerk_accel_std > still_accel_std))
     return err("jerk_accel_std", "> still_accel_std", jerk_accel_std);
   if (!(sigma_tilt_rad >= 0)) return err("sigma_tilt_rad", ">= 0", sigma_tilt_rad);
@@ -23,6 +28,13 @@ Status InitializerOptions::Validate(const std::string& prefix) const {
   if (!(sigma_velocity_mps > 0)) return err("sigma_velocity_mps", "> 0", sigma_velocity_mps);
   if (!(sigma_gyro_bias > 0)) return err("sigma_gyro_bias", "> 0", sigma_gyro_bias);
   if (!(sigma_accel_bias > 0)) return err("sigma_accel_bias", "> 0", sigma_accel_bias);
+  for (const auto& [name, v] : {std::pair{"sigma_tilt_rad", sigma_tilt_rad},
+                                std::pair{"sigma_yaw_rad", sigma_yaw_rad},
+                                std::pair{"sigma_position_m", sigma_position_m},
+                                std::pair{"sigma_velocity_mps", sigma_velocity_mps},
+                                std::pair{"sigma_gyro_bias", sigma_gyro_bias},
+                                std::pair{"sigma_accel_bias", sigma_accel_bias}})
+    if (!(v <= 1e3)) return err(name, "<= 1000", v);
   return Status::Ok();
 }
 

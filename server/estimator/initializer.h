@@ -42,11 +42,11 @@
 namespace nerfvins::estimator {
 
 struct InitializerOptions {
-  /// Length of each detection window, s. > 0.
+  /// Length of each detection window, s. (0, 10] (the IMU buffered for it).
   double window_s = 1.0;
-  /// Accel standard deviation below which a window is still, m/s^2. > 0.
+  /// Accel standard deviation below which a window is still, m/s^2. (0, 100].
   double still_accel_std = 0.15;
-  /// Gyro standard deviation below which a window is still, rad/s. > 0.
+  /// Gyro standard deviation below which a window is still, rad/s. (0, 100]. The sigmas below are <= 1000.
   double still_gyro_std = 0.05;
   /// Wait for a jerk after the still period (see the file comment).
   bool require_jerk = true;

@@ -10,10 +10,14 @@ Status MsckfOptions::Validate(const std::string& prefix) const {
     os << prefix << "." << field << " must be " << rule << ", got " << v;
     return InvalidArgumentError(os.str());
   };
-  if (!(pixel_sigma > 0)) return err("pixel_sigma", "> 0", pixel_sigma);
-  if (!(pixel_drift_sigma >= 0)) return err("pixel_drift_sigma", ">= 0", pixel_drift_sigma);
-  if (!(chi2_multiplier > 0)) return err("chi2_multiplier", "> 0", chi2_multiplier);
-  if (min_track_length < 2) return err("min_track_length", ">= 2", min_track_length);
+  // Upper bounds: session overrides come from clients (issue 17).
+  if (!(pixel_sigma > 0 && pixel_sigma <= 1000)) return err("pixel_sigma", "in (0, 1000]", pixel_sigma);
+  if (!(pixel_drift_sigma >= 0 && pixel_drift_sigma <= 1000))
+    return err("pixel_drift_sigma", "in [0, 1000]", pixel_drift_sigma);
+  if (!(chi2_multiplier > 0 && chi2_multiplier <= 1e6))
+    return err("chi2_multiplier", "in (0, 1e6]", chi2_multiplier);
+  if (min_track_length < 2 || min_track_length > 60)
+    return err("min_track_length", "in [2, 60]", min_track_length);
   return triangulation.Validate(prefix + ".triangulation");
 }
 

@@ -27,12 +27,12 @@
 namespace nerfvins::estimator {
 
 struct MsckfOptions {
-  /// Pixel noise of a tracked feature, px (1 sigma, each axis). > 0.
+  /// Pixel noise of a tracked feature, px (1 sigma, each axis). (0, 1000].
   double pixel_sigma = 1.0;
   /// Random-walk drift of a track per image, px (1 sigma, each axis; see
-  /// LinearizationOptions in feature_update.h). >= 0; 0 = white noise only.
+  /// LinearizationOptions in feature_update.h). [0, 1000]; 0 = white noise only.
   double pixel_drift_sigma = 0.0;
-  /// The chi^2 gate is chi2_multiplier * chi2_{0.95}(dof). > 0.
+  /// The chi^2 gate is chi2_multiplier * chi2_{0.95}(dof). (0, 1e6].
   double chi2_multiplier = 1.0;
   /// Fewest clone observations of a track used without fixed-pose views. >= 2.
   int min_track_length = 3;

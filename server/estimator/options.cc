@@ -169,34 +169,37 @@ class Writer {
 Status StateOptions::Validate(const std::string& p) const {
   if (max_clones < 3 || max_clones > 60)
     return InvalidArgumentError(Rule(p + ".max_clones", "in [3, 60]", max_clones));
-  if (!(sigma_extrinsic_rotation_rad > 0))
+  // Upper bounds: session overrides come from clients (issue 17).
+  if (!(sigma_extrinsic_rotation_rad > 0 && sigma_extrinsic_rotation_rad <= 10))
     return InvalidArgumentError(
-        Rule(p + ".sigma_extrinsic_rotation_rad", "> 0", sigma_extrinsic_rotation_rad));
-  if (!(sigma_extrinsic_translation_m > 0))
+        Rule(p + ".sigma_extrinsic_rotation_rad", "in (0, 10]", sigma_extrinsic_rotation_rad));
+  if (!(sigma_extrinsic_translation_m > 0 && sigma_extrinsic_translation_m <= 10))
     return InvalidArgumentError(
-        Rule(p + ".sigma_extrinsic_translation_m", "> 0", sigma_extrinsic_translation_m));
-  if (!(sigma_time_offset_s > 0))
-    return InvalidArgumentError(Rule(p + ".sigma_time_offset_s", "> 0", sigma_time_offset_s));
+        Rule(p + ".sigma_extrinsic_translation_m", "in (0, 10]", sigma_extrinsic_translation_m));
+  if (!(sigma_time_offset_s > 0 && sigma_time_offset_s <= 1))
+    return InvalidArgumentError(Rule(p + ".sigma_time_offset_s", "in (0, 1]", sigma_time_offset_s));
   if (auto m = ParseJacobianMode(measurement_jacobians); !m.ok())
     return InvalidArgumentError(p + ".measurement_jacobians: " + m.status().message());
-  if (min_tracked_features < 0)
-    return InvalidArgumentError(Rule(p + ".min_tracked_features", ">= 0", min_tracked_features));
+  if (min_tracked_features < 0 || min_tracked_features > 10000)
+    return InvalidArgumentError(
+        Rule(p + ".min_tracked_features", "in [0, 10000]", min_tracked_features));
   return Status::Ok();
 }
 
 Status PropagatorOptions::Validate(const std::string& p) const {
-  if (!(max_imu_gap_s > 0))
-    return InvalidArgumentError(Rule(p + ".max_imu_gap_s", "> 0", max_imu_gap_s));
-  if (!(max_imu_extrapolation_s >= 0))
+  if (!(max_imu_gap_s > 0 && max_imu_gap_s <= 60))
+    return InvalidArgumentError(Rule(p + ".max_imu_gap_s", "in (0, 60]", max_imu_gap_s));
+  if (!(max_imu_extrapolation_s >= 0 && max_imu_extrapolation_s <= 1))
     return InvalidArgumentError(
-        Rule(p + ".max_imu_extrapolation_s", ">= 0", max_imu_extrapolation_s));
-  if (!(gravity > 0)) return InvalidArgumentError(Rule(p + ".gravity", "> 0", gravity));
+        Rule(p + ".max_imu_extrapolation_s", "in [0, 1]", max_imu_extrapolation_s));
+  if (!(gravity > 0 && gravity <= 100))
+    return InvalidArgumentError(Rule(p + ".gravity", "in (0, 100]", gravity));
   const std::pair<const char*, double> m[] = {{"gyro_noise_multiplier", gyro_noise_multiplier},
                                               {"accel_noise_multiplier", accel_noise_multiplier},
                                               {"gyro_walk_multiplier", gyro_walk_multiplier},
                                               {"accel_walk_multiplier", accel_walk_multiplier}};
   for (const auto& [k, v] : m)
-    if (!(v > 0)) return InvalidArgumentError(Rule(p + "." + k, "> 0", v));
+    if (!(v > 0 && v <= 1e4)) return InvalidArgumentError(Rule(p + "." + k, "in (0, 10000]", v));
   return Status::Ok();
 }
 

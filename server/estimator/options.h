@@ -50,26 +50,26 @@ struct StateOptions {
   bool calibrate_extrinsics = false;
   /// Estimate the camera-IMU time offset online (1 state entry).
   bool calibrate_time_offset = false;
-  double sigma_extrinsic_rotation_rad = 0.005;   ///< > 0
-  double sigma_extrinsic_translation_m = 0.005;  ///< > 0
-  double sigma_time_offset_s = 0.005;            ///< > 0
+  double sigma_extrinsic_rotation_rad = 0.005;   ///< (0, 10]
+  double sigma_extrinsic_translation_m = 0.005;  ///< (0, 10]
+  double sigma_time_offset_s = 0.005;            ///< (0, 1]
   /// Below this many tracked features in an image the tracking state is
-  /// reported as lost (the filter keeps propagating). >= 0.
+  /// reported as lost (the filter keeps propagating). [0, 10000].
   int min_tracked_features = 10;
 
   Status Validate(const std::string& prefix = "state") const;
 };
 
 struct PropagatorOptions {
-  /// A larger gap between two IMU samples is an error (the filter resets). > 0.
+  /// A larger gap between two IMU samples is an error (the filter resets). (0, 60].
   double max_imu_gap_s = 1.0;
   /// How far the last IMU measurement may be held past the newest sample to
-  /// reach an image time, s. >= 0.
+  /// reach an image time, s. [0, 1].
   double max_imu_extrapolation_s = 0.01;
-  /// Magnitude of gravity, m/s^2. > 0.
+  /// Magnitude of gravity, m/s^2. (0, 100].
   double gravity = 9.81;
   /// Multipliers on the calibration's noise densities / random walks (to
-  /// account for unmodelled effects). > 0.
+  /// account for unmodelled effects). (0, 10000].
   double gyro_noise_multiplier = 1.0;
   double accel_noise_multiplier = 1.0;
   double gyro_walk_multiplier = 1.0;

@@ -39,12 +39,16 @@
 
 namespace nerfvins::estimator {
 
+/// Upper bound of SlamOptions::max_features (3 state entries each).
+constexpr int kMaxSlamFeatures = 300;
+
 struct SlamOptions {
-  /// Most SLAM features in the state at once. >= 0 (0 disables SLAM).
+  /// Most SLAM features in the state at once. [0, kMaxSlamFeatures] (0
+  /// disables SLAM).
   int max_features = 50;
-  /// Pixel noise of SLAM observations, px. > 0.
+  /// Pixel noise of SLAM observations, px. (0, 1000].
   double pixel_sigma = 1.0;
-  /// chi^2 gate multiplier for SLAM updates and initialization. > 0.
+  /// chi^2 gate multiplier for SLAM updates and initialization. (0, 1e6].
   double chi2_multiplier = 1.0;
   /// Random-walk drift of a tracked feature per image, px (1 sigma, each
   /// axis; the frame-to-frame KLT error model of feature_update.h). A SLAM

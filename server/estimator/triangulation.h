@@ -32,16 +32,16 @@
 namespace nerfvins::estimator {
 
 struct TriangulationOptions {
-  /// Depth range in every view, m. 0 < min_depth < max_depth.
+  /// Depth range in every view, m. 0 < min_depth < max_depth <= 1e6.
   double min_depth = 0.1;
   double max_depth = 60.0;
-  /// Largest allowed condition number of the linear system. > 1.
+  /// Largest allowed condition number of the linear system. (1, 1e12].
   double max_condition = 1e4;
   /// Smallest parallax (largest angle between two rays), degrees. >= 0.
   double min_parallax_deg = 0.5;
-  /// Gauss-Newton iterations, >= 0 (0: linear solution only).
+  /// Gauss-Newton iterations, [0, 100] (0: linear solution only).
   int max_iterations = 10;
-  /// Largest RMS whitened residual (in sigmas) after refinement. > 0.
+  /// Largest RMS whitened residual (in sigmas) after refinement. (0, 1e6].
   double max_rms_sigma = 5.0;
 
   /// Errors name "<prefix>.<field>".

@@ -13,10 +13,16 @@ Status ZuptOptions::Validate(const std::string& prefix) const {
     os << prefix << "." << field << " must be " << rule << ", got " << v;
     return InvalidArgumentError(os.str());
   };
-  if (!(max_velocity_mps > 0)) return err("max_velocity_mps", "> 0", max_velocity_mps);
-  if (!(chi2_multiplier >= 0)) return err("chi2_multiplier", ">= 0", chi2_multiplier);
-  if (!(noise_multiplier > 0)) return err("noise_multiplier", "> 0", noise_multiplier);
-  if (!(velocity_sigma > 0)) return err("velocity_sigma", "> 0", velocity_sigma);
+  // Upper bounds: session overrides come from clients (issue 17).
+  if (!(max_velocity_mps > 0 && max_velocity_mps <= 1e3))
+    return err("max_velocity_mps", "in (0, 1000]", max_velocity_mps);
+  if (!(chi2_multiplier >= 0 && chi2_multiplier <= 1e6))
+    return err("chi2_multiplier", "in [0, 1e6]", chi2_multiplier);
+  if (!(noise_multiplier > 0 && noise_multiplier <= 1e6))
+    return err("noise_multiplier", "in (0, 1e6]", noise_multiplier);
+  if (!(velocity_sigma > 0 && velocity_sigma <= 100))
+    return err("velocity_sigma", "in (0, 100]", velocity_sigma);
+  if (std::isnan(max_disparity_px)) return err("max_disparity_px", "a number", max_disparity_px);
   return Status::Ok();
 }
 

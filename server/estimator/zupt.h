@@ -41,13 +41,13 @@ struct ZuptOptions {
   bool only_at_beginning = false;
   /// Largest median feature motion between two images, px. <= 0 disables.
   double max_disparity_px = 0.5;
-  /// Largest estimated speed for a ZUPT, m/s. > 0.
+  /// Largest estimated speed for a ZUPT, m/s. (0, 1000].
   double max_velocity_mps = 0.2;
-  /// Gate multiplier; 0 disables the chi^2 gate. >= 0.
+  /// Gate multiplier; 0 disables the chi^2 gate. [0, 1e6].
   double chi2_multiplier = 1.0;
-  /// Inflation of the IMU noise in the ZUPT residuals. > 0.
+  /// Inflation of the IMU noise in the ZUPT residuals. (0, 1e6].
   double noise_multiplier = 10.0;
-  /// Noise of the zero-velocity pseudo-measurement, m/s. > 0.
+  /// Noise of the zero-velocity pseudo-measurement, m/s. (0, 100].
   double velocity_sigma = 0.01;
 
   Status Validate(const std::string& prefix = "zupt") const;

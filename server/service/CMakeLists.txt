@@ -7,12 +7,15 @@ nerfvins_add_library(service_convert
   SOURCES conversions.cc
   PUBLIC_DEPS NerfVins::proto NerfVins::sensor NerfVins::sdk)
 
+find_package(OpenSSL REQUIRED)  # tls.cert_file / key_file checks (--check-config)
+
 nerfvins_add_library(service
-  SOURCES server_options.cc frame_decoder.cc map_catalog.cc session_pipeline.cc session_factory.cc
-    session.cc session_manager.cc auth.cc localization_service.cc server.cc
+  SOURCES server_options.cc text.cc override_policy.cc frame_decoder.cc map_catalog.cc
+    session_pipeline.cc session_factory.cc session.cc session_manager.cc auth.cc
+    localization_service.cc server.cc
   PUBLIC_DEPS NerfVins::service_convert NerfVins::map_updater NerfVins::estimator NerfVins::plugin_host NerfVins::sensor
     NerfVins::sdk NerfVins::proto gRPC::grpc++ spdlog::spdlog opencv_core yaml-cpp
-  PRIVATE_DEPS gRPC::grpc++_reflection opencv_imgcodecs opencv_imgproc)
+  PRIVATE_DEPS gRPC::grpc++_reflection opencv_imgcodecs opencv_imgproc OpenSSL::Crypto)
 target_compile_definitions(nerfvins_service PRIVATE NERFVINS_VERSION="${PROJECT_VERSION}")
 
 # Test support: a deterministic synthetic stream (tests, fuzzer).
@@ -30,6 +33,8 @@ nerfvins_add_test(service_frame_decoder_test SOURCES frame_decoder_test.cc
   DEPS NerfVins::service opencv_imgcodecs)
 nerfvins_add_test(service_auth_test SOURCES auth_test.cc DEPS NerfVins::service)
 nerfvins_add_test(service_session_test SOURCES session_test.cc DEPS NerfVins::service NerfVins::service_testing)
+nerfvins_add_test(service_override_policy_test SOURCES override_policy_test.cc DEPS NerfVins::service)
+nerfvins_add_test(service_text_test SOURCES text_test.cc DEPS NerfVins::service)
 
 # libFuzzer target over the session state machine (ClientMessage sequences,
 # no network). Only with clang: -DNERFVINS_BUILD_FUZZERS=ON, see

@@ -19,6 +19,19 @@ Status CheckFinite(double v, const std::string& path) {
   return Status::Ok();
 }
 
+Status CheckAbsMax(double v, double max, const std::string& path, const char* unit) {
+  if (!std::isfinite(v) || std::fabs(v) > max)
+    return InvalidArgumentError(path + " must be finite and within +-" + Num(max) + " " + unit +
+                                ", got " + Num(v));
+  return Status::Ok();
+}
+
+Status CheckVecMax(const Vec3& v, double max, const std::string& path, const char* unit) {
+  NV_RETURN_IF_ERROR(CheckAbsMax(v.x(), max, path + ".x", unit));
+  NV_RETURN_IF_ERROR(CheckAbsMax(v.y(), max, path + ".y", unit));
+  return CheckAbsMax(v.z(), max, path + ".z", unit);
+}
+
 }  // namespace
 
 // ---- library -> proto -------------------------------------------------------
@@ -144,8 +157,11 @@ Result<Sim3d> FromProto(const pb::Sim3& s, const std::string& path) {
   double scale = s.scale();
   NV_RETURN_IF_ERROR(CheckFinite(scale, path + ".scale"));
   if (scale == 0.0) scale = 1.0;
-  if (scale < 0.0) return InvalidArgumentError(path + ".scale must be > 0, got " + Num(scale));
+  if (!(scale >= kMinSim3Scale && scale <= kMaxSim3Scale))
+    return InvalidArgumentError(path + ".scale must be in [" + Num(kMinSim3Scale) + ", " +
+                                Num(kMaxSim3Scale) + "] (0 = 1), got " + Num(scale));
   NV_ASSIGN_OR_RETURN(const SE3d T, FromProto(s.pose(), path + ".pose"));
+  NV_RETURN_IF_ERROR(CheckVecMax(T.p(), kMaxAbsPositionM, path + ".pose.position", "m"));
   return Sim3d(scale, T.q(), T.p());
 }
 
@@ -185,12 +201,27 @@ Result<CameraCalibration> FromProto(const pb::CameraCalibration& c, const std::s
     return InvalidArgumentError(path + ".width/height must be in [1, 16384], got " +
                                 std::to_string(c.width()) + "x" + std::to_string(c.height()));
   }
+  for (const auto& [v, name] : {std::pair{c.fx(), "fx"}, std::pair{c.fy(), "fy"}}) {
+    if (!std::isfinite(v) || v < kMinFocalPx || v > kMaxFocalPx)
+      return InvalidArgumentError(path + "." + name + " must be in [" + Num(kMinFocalPx) + ", " +
+                                  Num(kMaxFocalPx) + "] px, got " + Num(v));
+  }
+  if (!std::isfinite(c.cx()) || c.cx() < -c.width() || c.cx() > 2.0 * c.width())
+    return InvalidArgumentError(path + ".cx must be in [-width, 2 width] px, got " + Num(c.cx()));
+  if (!std::isfinite(c.cy()) || c.cy() < -c.height() || c.cy() > 2.0 * c.height())
+    return InvalidArgumentError(path + ".cy must be in [-height, 2 height] px, got " +
+                                Num(c.cy()));
+  for (int i = 0; i < 4; ++i)
+    NV_RETURN_IF_ERROR(CheckAbsMax(d[i], kMaxAbsDistortion,
+                                   path + ".distortion[" + std::to_string(i) + "]", ""));
   Result<Camera> cam =
       Camera::Create(c.width(), c.height(), c.fx(), c.fy(), c.cx(), c.cy(), model, d);
   if (!cam.ok()) return InvalidArgumentError(path + ": " + cam.status().message());
   CameraCalibration out;
   out.camera = *cam;
   NV_ASSIGN_OR_RETURN(out.T_imu_cam, FromProto(c.t_imu_cam(), path + ".T_imu_cam"));
+  NV_RETURN_IF_ERROR(
+      CheckVecMax(out.T_imu_cam.p(), kMaxImuCamDistanceM, path + ".T_imu_cam.position", "m"));
   NV_RETURN_IF_ERROR(CheckFinite(c.time_offset_s(), path + ".time_offset_s"));
   if (std::fabs(c.time_offset_s()) > 1.0)
     return InvalidArgumentError(path + ".time_offset_s must be within [-1, 1] s, got " +
@@ -200,16 +231,17 @@ Result<CameraCalibration> FromProto(const pb::CameraCalibration& c, const std::s
 }
 
 Result<ImuNoise> FromProto(const pb::ImuNoise& n, const std::string& path) {
-  auto positive = [&](double v, const char* name) -> Status {
-    if (!std::isfinite(v) || !(v > 0.0))
-      return InvalidArgumentError(path + "." + name + " must be finite and > 0, got " + Num(v));
+  auto positive = [&](double v, const char* name, double max) -> Status {
+    if (!std::isfinite(v) || !(v > 0.0) || v > max)
+      return InvalidArgumentError(path + "." + name + " must be finite and in (0, " + Num(max) +
+                                  "], got " + Num(v));
     return Status::Ok();
   };
-  NV_RETURN_IF_ERROR(positive(n.gyro_noise_density(), "gyro_noise_density"));
-  NV_RETURN_IF_ERROR(positive(n.gyro_random_walk(), "gyro_random_walk"));
-  NV_RETURN_IF_ERROR(positive(n.accel_noise_density(), "accel_noise_density"));
-  NV_RETURN_IF_ERROR(positive(n.accel_random_walk(), "accel_random_walk"));
-  NV_RETURN_IF_ERROR(positive(n.rate_hz(), "rate_hz"));
+  NV_RETURN_IF_ERROR(positive(n.gyro_noise_density(), "gyro_noise_density", kMaxImuNoise));
+  NV_RETURN_IF_ERROR(positive(n.gyro_random_walk(), "gyro_random_walk", kMaxImuNoise));
+  NV_RETURN_IF_ERROR(positive(n.accel_noise_density(), "accel_noise_density", kMaxImuNoise));
+  NV_RETURN_IF_ERROR(positive(n.accel_random_walk(), "accel_random_walk", kMaxImuNoise));
+  NV_RETURN_IF_ERROR(positive(n.rate_hz(), "rate_hz", kMaxImuRateHz));
   ImuNoise out;
   out.gyro_noise_density = n.gyro_noise_density();
   out.gyro_random_walk = n.gyro_random_walk();
@@ -224,6 +256,8 @@ Result<ImuSample> FromProto(const pb::ImuSample& s, const std::string& path) {
   out.t_ns = s.t_ns();
   NV_ASSIGN_OR_RETURN(out.gyro, FromProto(s.gyro(), path + ".gyro"));
   NV_ASSIGN_OR_RETURN(out.accel, FromProto(s.accel(), path + ".accel"));
+  NV_RETURN_IF_ERROR(CheckVecMax(out.gyro, kMaxAbsGyroRadPerS, path + ".gyro", "rad/s"));
+  NV_RETURN_IF_ERROR(CheckVecMax(out.accel, kMaxAbsAccelMPerS2, path + ".accel", "m/s^2"));
   return out;
 }
 
@@ -246,14 +280,21 @@ Result<InitialStateValue> FromProto(const pb::InitialState& s, const std::string
   NV_ASSIGN_OR_RETURN(out.v_world_imu, FromProto(s.v_world_imu(), path + ".v_world_imu"));
   NV_ASSIGN_OR_RETURN(out.bias_gyro, FromProto(s.gyro_bias(), path + ".gyro_bias"));
   NV_ASSIGN_OR_RETURN(out.bias_accel, FromProto(s.accel_bias(), path + ".accel_bias"));
+  NV_RETURN_IF_ERROR(
+      CheckVecMax(out.T_world_imu.p(), kMaxAbsPositionM, path + ".T_world_imu.position", "m"));
+  NV_RETURN_IF_ERROR(
+      CheckVecMax(out.v_world_imu, kMaxAbsVelocityMPerS, path + ".v_world_imu", "m/s"));
+  NV_RETURN_IF_ERROR(CheckVecMax(out.bias_gyro, kMaxAbsGyroBias, path + ".gyro_bias", "rad/s"));
+  NV_RETURN_IF_ERROR(
+      CheckVecMax(out.bias_accel, kMaxAbsAccelBias, path + ".accel_bias", "m/s^2"));
   if (s.sigmas_size() != 0 && s.sigmas_size() != 15)
     return InvalidArgumentError(path + ".sigmas must be empty or have 15 values, got " +
                                 std::to_string(s.sigmas_size()));
   for (int i = 0; i < s.sigmas_size(); ++i) {
     const double v = s.sigmas(i);
-    if (!std::isfinite(v) || !(v > 0.0))
-      return InvalidArgumentError(path + ".sigmas[" + std::to_string(i) +
-                                  "] must be finite and > 0, got " + Num(v));
+    if (!std::isfinite(v) || !(v > 0.0) || v > kMaxSigma)
+      return InvalidArgumentError(path + ".sigmas[" + std::to_string(i) + "] must be in (0, " +
+                                  Num(kMaxSigma) + "], got " + Num(v));
     out.sigmas.push_back(v);
   }
   return out;

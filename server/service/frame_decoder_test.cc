@@ -4,6 +4,7 @@
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <tuple>
 
 namespace nerfvins::service {
 namespace {
@@ -76,11 +77,63 @@ TEST(FrameDecoder, PngAndJpegToRgb) {
   ASSERT_TRUE(g.ok());
   EXPECT_EQ(g->type(), CV_8UC1);
   EXPECT_EQ(g->at<uchar>(0, 0), 99);
+  // Only 8-bit images (issue 17: a 16-bit PNG doubles the decoded size).
   cv::Mat g16(24, 32, CV_16UC1, cv::Scalar(257 * 40));
-  Result<cv::Mat> g16d = DecodeFrame(Encode(g16, pb::Frame::PNG, ".png"), 32, 24);
-  ASSERT_TRUE(g16d.ok());
-  EXPECT_EQ(g16d->type(), CV_8UC1);
-  EXPECT_EQ(g16d->at<uchar>(0, 0), 40);
+  ExpectInvalid(DecodeFrame(Encode(g16, pb::Frame::PNG, ".png"), 32, 24),
+                "16-bit samples; only 8-bit images are accepted");
+  // Alpha is dropped.
+  cv::Mat bgra(24, 32, CV_8UC4, cv::Scalar(10, 100, 200, 7));
+  Result<cv::Mat> a = DecodeFrame(Encode(bgra, pb::Frame::PNG, ".png"), 32, 24);
+  ASSERT_TRUE(a.ok()) << a.status().ToString();
+  ASSERT_EQ(a->type(), CV_8UC3);
+  EXPECT_EQ(a->at<cv::Vec3b>(1, 1), cv::Vec3b(200, 100, 10));
+}
+
+// Issue 17, finding 2: the header is read before anything is decoded.
+TEST(FrameDecoder, HeadersAreCheckedBeforeDecoding) {
+  cv::Mat big(480, 640, CV_8UC1, cv::Scalar(3));
+  pb::Frame png = Encode(big, pb::Frame::PNG, ".png");
+  Result<ImageHeader> h = ReadImageHeader(pb::Frame::PNG, png.data());
+  ASSERT_TRUE(h.ok()) << h.status().ToString();
+  EXPECT_EQ(h->width, 640);
+  EXPECT_EQ(h->height, 480);
+  EXPECT_EQ(h->bit_depth, 8);
+  EXPECT_EQ(h->channels, 1);
+  pb::Frame jpg = Encode(ColourImage(), pb::Frame::JPEG, ".jpg");
+  h = ReadImageHeader(pb::Frame::JPEG, jpg.data());
+  ASSERT_TRUE(h.ok()) << h.status().ToString();
+  EXPECT_EQ(h->width, 32);
+  EXPECT_EQ(h->height, 24);
+  EXPECT_EQ(h->channels, 3);
+  // Larger than the calibration, or than the cap: refused from the header.
+  ExpectInvalid(DecodeFrame(png, 32, 24), "the PNG image is 640x480");
+  ExpectInvalid(DecodeFrame(png, 640, 480, 1000), "above limits.max_image_pixels = 1000");
+  // A PNG whose IHDR claims 65535x65535 but whose data is tiny: refused at once.
+  std::string bomb = png.data();
+  for (int k = 0; k < 4; ++k) {
+    bomb[16 + k] = k < 2 ? '\0' : '\xff';
+    bomb[20 + k] = k < 2 ? '\0' : '\xff';
+  }
+  png.set_data(bomb);
+  ExpectInvalid(DecodeFrame(png, 640, 480), "the PNG image is 65535x65535");
+}
+
+TEST(FrameDecoder, TruncatedImagesAreRefused) {
+  cv::Mat img(48, 64, CV_8UC1);
+  cv::randu(img, 0, 255);
+  for (const auto& [enc, ext, name] :
+       {std::tuple{pb::Frame::JPEG, ".jpg", "JPEG"}, std::tuple{pb::Frame::PNG, ".png", "PNG"}}) {
+    pb::Frame f = Encode(img, enc, ext);
+    ASSERT_TRUE(DecodeFrame(f, 64, 48).ok()) << name;
+    for (double frac : {0.5, 0.9}) {
+      pb::Frame cut = f;
+      cut.set_data(f.data().substr(0, static_cast<size_t>(f.data().size() * frac)));
+      ExpectInvalid(DecodeFrame(cut, 64, 48), "truncated");
+    }
+    pb::Frame last = f;
+    last.set_data(f.data().substr(0, f.data().size() - 1));
+    ExpectInvalid(DecodeFrame(last, 64, 48), "truncated");
+  }
 }
 
 TEST(FrameDecoder, BadBytesAndSizes) {
@@ -93,7 +146,7 @@ TEST(FrameDecoder, BadBytesAndSizes) {
   f.set_data("");
   ExpectInvalid(DecodeFrame(f, 32, 24), "PNG data is empty");
   ExpectInvalid(DecodeFrame(Encode(ColourImage(), pb::Frame::PNG, ".png"), 64, 48),
-                "decoded PNG image is 32x24");
+                "the PNG image is 32x24");
   pb::Frame sized = Encode(ColourImage(), pb::Frame::PNG, ".png");
   sized.set_width(10);
   sized.set_height(10);

@@ -2,10 +2,15 @@
 // driven through the session state machine (validation, dispatch, open
 // resolution, frame decoding and the estimator) without a network.
 //
-// Input format: repeated [varint length][ClientMessage bytes]. A first byte
-// with the low bit set prepends a valid SessionOpen of the synthetic stream
-// (server/service/testing/synthetic_stream.h), so the fuzzer reaches the
-// data path quickly; the rest is up to the fuzzer.
+// Input format: a flags byte, then repeated [varint length][ClientMessage
+// bytes]. Flags: bit 0 prepends a valid SessionOpen of the synthetic stream
+// (server/service/testing/synthetic_stream.h), so the fuzzer reaches the data
+// path quickly (bit 1: without its initial state); bit 2 gives that open
+// estimator overrides: the first length-prefixed chunk is taken as the
+// overrides YAML (session open under the override policy, issue 17); bit 3
+// runs the session on a server whose policy allows every key ("*"), so the
+// values reach the options' range checks; bit 4 uses a server with small
+// limits (max_image_pixels, drop_oldest slow-reader policy).
 //
 // Build and run: tools/scripts/fuzz_service.sh. With NV_FUZZ_WRITE_SEEDS=<dir>
 // set, LLVMFuzzerInitialize writes a seed corpus of valid streams there.
@@ -15,6 +20,7 @@
 
 #include <cstdint>
 #include <cstdlib>
+#include <cstring>
 #include <fstream>
 #include <memory>
 #include <string>
@@ -44,14 +50,21 @@ class SinkTransport : public SessionTransport {
   Session* s_;
 };
 
-std::shared_ptr<const nerfvins::service::ServerResources> Resources() {
-  static std::shared_ptr<const nerfvins::service::ServerResources> res = [] {
+std::shared_ptr<const nerfvins::service::ServerResources> Resources(uint8_t flags) {
+  auto make = [](bool allow_all, bool small) {
     nerfvins::service::ServerOptions o;
     o.plugins.host.use_env_path = false;
     o.plugins.host.use_default_dir = false;
+    if (allow_all) o.client_overrides.allowed_keys = {"*"};
+    if (small) {
+      o.limits.max_image_pixels = 64 * 48;
+      o.limits.slow_reader = "drop_oldest";
+    }
     return *nerfvins::service::PrepareServerResources(o);
-  }();
-  return res;
+  };
+  static const std::shared_ptr<const nerfvins::service::ServerResources> res[4] = {
+      make(false, false), make(true, false), make(false, true), make(true, true)};
+  return res[((flags >> 3) & 1) | (((flags >> 4) & 1) << 1)];
 }
 
 const nerfvins::service::testing::SyntheticStream& Stream() {
@@ -76,6 +89,24 @@ void Append(std::string* out, const pb::ClientMessage& m) {
 void WriteSeeds(const std::string& dir) {
   const auto& s = Stream();
   int n = 0;
+  // Opens with overrides (flags 0x05: default policy; 0x0d: every key allowed).
+  for (const char* yaml :
+       {"tracker: {num_features: 50}", "tracker: {grid_cols: 65536, grid_rows: 65536}",
+        "slam: {max_features: 2147483647}", "msckf: {triangulation: {max_iterations: 7}}",
+        "propagator: {max_imu_extrapolation_s: 1e300}", "a: &a [1, 2]\nb: [*a, *a]"}) {
+    for (char flags : {'\x05', '\x0d', '\x1d'}) {
+      std::string seed(1, flags);
+      google::protobuf::io::StringOutputStream sos(&seed);
+      {
+        google::protobuf::io::CodedOutputStream cos(&sos);
+        cos.WriteVarint32(static_cast<uint32_t>(std::strlen(yaml)));
+        cos.WriteString(yaml);
+      }
+      auto msgs = nerfvins::service::testing::MakeDataMessages(s, 8, pb::Frame::PNG);
+      for (size_t i = 0; i < msgs.size() && i < 6; ++i) Append(&seed, msgs[i]);
+      std::ofstream(dir + "/seed_" + std::to_string(n++), std::ios::binary) << seed;
+    }
+  }
   for (pb::Frame::Encoding enc :
        {pb::Frame::MONO8, pb::Frame::RGB8, pb::Frame::PNG, pb::Frame::JPEG}) {
     std::string seed(1, '\x01');  // prepend the valid open
@@ -103,20 +134,29 @@ extern "C" int LLVMFuzzerInitialize(int*, char***) {
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (size == 0) return 0;
-  nerfvins::service::SessionLimits limits;
+  const uint8_t flags = data[0];
+  const auto resources = Resources(flags);
+  nerfvins::service::SessionLimits limits = nerfvins::service::SessionLimitsFrom(resources->options);
   limits.frame_queue = 2;
   limits.imu_queue = 64;
   limits.response_queue = 8;
-  Session session("fuzz", Resources(), limits, /*threaded=*/false);
+  limits.slow_reader_timeout_s = 0.001;  // the sink reads everything; never wait long
+  Session session("fuzz", resources, limits, /*threaded=*/false);
   auto transport = std::make_shared<SinkTransport>(&session);
   session.Attach(transport);
-  if (data[0] & 1) {
+  google::protobuf::io::CodedInputStream in(data + 1, static_cast<int>(size - 1));
+  if (flags & 1) {
     pb::ClientMessage open;
-    *open.mutable_open() = nerfvins::service::testing::MakeOpen(Stream(), (data[0] & 2) == 0);
+    *open.mutable_open() = nerfvins::service::testing::MakeOpen(Stream(), (flags & 2) == 0);
+    if (flags & 4) {
+      uint32_t len = 0;
+      std::string yaml;
+      if (in.ReadVarint32(&len) && len <= (1u << 16) && in.ReadString(&yaml, static_cast<int>(len)))
+        open.mutable_open()->set_estimator_overrides_yaml(yaml);
+    }
     session.OnMessage(std::move(open));
     session.RunPendingWork();
   }
-  google::protobuf::io::CodedInputStream in(data + 1, static_cast<int>(size - 1));
   int messages = 0;
   while (!session.ended() && messages < 256) {
     uint32_t len = 0;

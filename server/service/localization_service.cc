@@ -4,6 +4,8 @@
 
 #include <optional>
 
+#include "server/service/text.h"
+
 namespace nerfvins::service {
 
 namespace pb = ::nerfvins::v1;
@@ -141,34 +143,136 @@ class LocalizeReactor final : public BidiReactor,
   pb::ServerMessage write_msg_;
 };
 
-const std::string* FindMetadata(grpc::CallbackServerContext* context, const char* key,
-                                std::string* storage) {
-  const auto& md = context->client_metadata();
+const std::string* FindMetadata(const std::multimap<grpc::string_ref, grpc::string_ref>& md,
+                                const char* key, std::string* storage) {
   auto it = md.find(key);
   if (it == md.end()) return nullptr;
   storage->assign(it->second.data(), it->second.size());
   return storage;
 }
 
+// Checks the token of a call from `peer` (rate limit first).
+Status CheckCall(const TokenAuthenticator& auth, FailureLimiter& limiter, const std::string& peer,
+                 const std::multimap<grpc::string_ref, grpc::string_ref>& md, std::string* token) {
+  if (!auth.enabled()) return Status::Ok();
+  NV_RETURN_IF_ERROR(limiter.Check(peer));
+  std::string value;
+  const std::string* v = FindMetadata(md, "authorization", &value);
+  Status st = auth.Check(v);
+  if (!st.ok()) {
+    limiter.RecordFailure(peer);
+    return st;
+  }
+  if (token && v) *token = v->substr(7);  // after "Bearer "
+  return Status::Ok();
+}
+
+LogRateLimiter& AuthLogLimiter() {
+  static LogRateLimiter limiter(10, 5.0);  // 10 lines, then one per 5 s
+  return limiter;
+}
+
+class AuthInterceptor final : public grpc::experimental::Interceptor {
+ public:
+  AuthInterceptor(grpc::experimental::ServerRpcInfo* info, const TokenAuthenticator* auth,
+                  FailureLimiter* limiter)
+      : info_(info), auth_(auth), limiter_(limiter) {}
+
+  void Intercept(grpc::experimental::InterceptorBatchMethods* methods) override {
+    using grpc::experimental::InterceptionHookPoints;
+    if (methods->QueryInterceptionHookPoint(InterceptionHookPoints::POST_RECV_INITIAL_METADATA)) {
+      const std::string peer = PeerAddress(info_->server_context()->peer());
+      refusal_ = CheckCall(*auth_, *limiter_, peer, *methods->GetRecvInitialMetadata(), nullptr);
+      if (!refusal_.ok()) {
+        LogAuthRefusal(std::string("a call to ") + info_->method(), peer, refusal_);
+        info_->server_context()->TryCancel();
+      }
+    }
+    if (!refusal_.ok() &&
+        methods->QueryInterceptionHookPoint(InterceptionHookPoints::PRE_SEND_STATUS)) {
+      methods->ModifySendStatus(ToGrpcStatus(refusal_));
+    }
+    methods->Proceed();
+  }
+
+ private:
+  grpc::experimental::ServerRpcInfo* info_;
+  const TokenAuthenticator* auth_;
+  FailureLimiter* limiter_;
+  Status refusal_;
+};
+
+class AuthInterceptorFactory final
+    : public grpc::experimental::ServerInterceptorFactoryInterface {
+ public:
+  AuthInterceptorFactory(std::shared_ptr<const TokenAuthenticator> auth,
+                         std::shared_ptr<FailureLimiter> limiter, bool public_health,
+                         bool public_reflection)
+      : auth_(std::move(auth)),
+        limiter_(std::move(limiter)),
+        public_health_(public_health),
+        public_reflection_(public_reflection) {}
+
+  grpc::experimental::Interceptor* CreateServerInterceptor(
+      grpc::experimental::ServerRpcInfo* info) override {
+    if (!auth_->enabled()) return nullptr;
+    const std::string method = info->method() ? info->method() : "";
+    auto starts = [&](const char* prefix) { return method.rfind(prefix, 0) == 0; };
+    // The Localization service checks its own calls (with precise messages).
+    if (starts("/nerfvins.v1.Localization/")) return nullptr;
+    if (public_health_ && starts("/grpc.health.v1.Health/")) return nullptr;
+    if (public_reflection_ && starts("/grpc.reflection.")) return nullptr;
+    return new AuthInterceptor(info, auth_.get(), limiter_.get());
+  }
+
+ private:
+  std::shared_ptr<const TokenAuthenticator> auth_;
+  std::shared_ptr<FailureLimiter> limiter_;
+  const bool public_health_;
+  const bool public_reflection_;
+};
+
 }  // namespace
 
-LocalizationService::LocalizationService(SessionManager* sessions, TokenAuthenticator auth)
-    : sessions_(sessions), auth_(std::move(auth)) {}
+void LogAuthRefusal(const std::string& what, const std::string& peer, const Status& status) {
+  int64_t suppressed = 0;
+  if (!AuthLogLimiter().Allow(&suppressed)) return;
+  spdlog::warn("refused {} from {}: {}{}", what, SanitizeText(peer), status.message(),
+               suppressed > 0
+                   ? " (" + std::to_string(suppressed) + " refusals not logged since the last line)"
+                   : std::string());
+}
 
-Status LocalizationService::Authenticate(grpc::CallbackServerContext* context) const {
-  std::string value;
-  return auth_.Check(FindMetadata(context, "authorization", &value));
+std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface> MakeAuthInterceptorFactory(
+    std::shared_ptr<const TokenAuthenticator> auth, std::shared_ptr<FailureLimiter> limiter,
+    bool public_health, bool public_reflection) {
+  return std::make_unique<AuthInterceptorFactory>(std::move(auth), std::move(limiter),
+                                                  public_health, public_reflection);
+}
+
+LocalizationService::LocalizationService(SessionManager* sessions,
+                                         std::shared_ptr<const TokenAuthenticator> auth,
+                                         std::shared_ptr<FailureLimiter> limiter)
+    : sessions_(sessions),
+      auth_(std::move(auth)),
+      limiter_(std::move(limiter)),
+      plugins_(sessions->resources().plugin_host->ListPlugins()) {}
+
+Status LocalizationService::Authenticate(grpc::CallbackServerContext* context,
+                                         std::string* token) const {
+  const std::string peer = PeerAddress(context->peer());
+  Status st = CheckCall(*auth_, *limiter_, peer, context->client_metadata(), token);
+  if (!st.ok()) LogAuthRefusal("a call", peer, st);
+  return st;
 }
 
 BidiReactor* LocalizationService::Localize(grpc::CallbackServerContext* context) {
-  Status auth = Authenticate(context);
-  if (!auth.ok()) {
-    spdlog::warn("refused a stream from {}: {}", context->peer(), auth.message());
-    return new RejectReactor(auth);
-  }
-  Result<std::shared_ptr<Session>> s = sessions_->Admit();
+  std::string token;
+  Status auth = Authenticate(context, &token);
+  if (!auth.ok()) return new RejectReactor(auth);
+  Result<std::shared_ptr<Session>> s = sessions_->Admit(PeerAddress(context->peer()), token);
   if (!s.ok()) {
-    spdlog::warn("refused a stream from {}: {}", context->peer(), s.status().ToString());
+    LogAuthRefusal("a stream", context->peer(), s.status());
     return new RejectReactor(s.status());
   }
   return LocalizeReactor::Start(context, sessions_, std::move(*s), context->peer());
@@ -183,8 +287,7 @@ grpc::ServerUnaryReactor* LocalizationService::ListPlugins(grpc::CallbackServerC
     r->Finish(ToGrpcStatus(auth));
     return r;
   }
-  const PluginListing listing = sessions_->resources().plugin_host->ListPlugins();
-  for (const PluginInfo& p : listing.plugins) {
+  for (const PluginInfo& p : plugins_.plugins) {
     pb::PluginInfo* out = response->add_plugins();
     out->set_name(p.name);
     out->set_kind(PluginKindName(p.kind));

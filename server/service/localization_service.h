@@ -6,11 +6,21 @@
 //                state machine; the reactor reads while the session accepts
 //                input (pausing = HTTP/2 backpressure), writes the session's
 //                responses one at a time, and finishes with the session's status.
-//   ListPlugins  the plugin host's scan (loadable plugins)
+//   ListPlugins  the plugin host's scan, made once at start (cached: loading
+//                every plugin per call cost ~16 ms and was a free DoS lever)
 //   ListMaps     the maps directory's scan
 //   GetStatus    the session registry snapshot
-// Every call checks the bearer token first (UNAUTHENTICATED).
+// Every call checks the bearer token first (UNAUTHENTICATED); a peer address
+// with too many failed checks is refused with RESOURCE_EXHAUSTED before its
+// token is looked at (FailureLimiter). Refusals are logged rate-limited.
+//
+// The other services of the server (grpc.health.v1, server reflection) are
+// guarded by MakeAuthInterceptorFactory: with auth on, a call without a valid
+// token is cancelled before the service answers, except health when
+// auth.public_health and reflection when auth.public_reflection.
 #pragma once
+
+#include <grpcpp/support/server_interceptor.h>
 
 #include <memory>
 
@@ -25,7 +35,8 @@ grpc::Status ToGrpcStatus(const Status& status);
 
 class LocalizationService final : public nerfvins::v1::Localization::CallbackService {
  public:
-  LocalizationService(SessionManager* sessions, TokenAuthenticator auth);
+  LocalizationService(SessionManager* sessions, std::shared_ptr<const TokenAuthenticator> auth,
+                      std::shared_ptr<FailureLimiter> limiter);
 
   grpc::ServerBidiReactor<nerfvins::v1::ClientMessage, nerfvins::v1::ServerMessage>* Localize(
       grpc::CallbackServerContext* context) override;
@@ -40,10 +51,23 @@ class LocalizationService final : public nerfvins::v1::Localization::CallbackSer
                                       nerfvins::v1::GetStatusResponse* response) override;
 
  private:
-  Status Authenticate(grpc::CallbackServerContext* context) const;
+  /// OK or the refusal; `token` (if not null) receives the bearer token.
+  Status Authenticate(grpc::CallbackServerContext* context, std::string* token = nullptr) const;
 
   SessionManager* sessions_;
-  TokenAuthenticator auth_;
+  std::shared_ptr<const TokenAuthenticator> auth_;
+  std::shared_ptr<FailureLimiter> limiter_;
+  PluginListing plugins_;  ///< cached at construction
 };
+
+/// The interceptor factory guarding every method outside
+/// nerfvins.v1.Localization (see the file comment).
+std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface> MakeAuthInterceptorFactory(
+    std::shared_ptr<const TokenAuthenticator> auth, std::shared_ptr<FailureLimiter> limiter,
+    bool public_health, bool public_reflection);
+
+/// Logs an authentication refusal, rate-limited (a flood of wrong tokens
+/// writes a few lines and a count, not one line per attempt).
+void LogAuthRefusal(const std::string& what, const std::string& peer, const Status& status);
 
 }  // namespace nerfvins::service

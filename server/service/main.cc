@@ -3,17 +3,23 @@
 //   nerfvins-server --config config/server.yaml [--listen ADDR] [--log-level info]
 //                   [--port-file PATH] [--check-config]
 //
-// Exit codes: 0 after a graceful shutdown (SIGTERM / SIGINT), 2 for a bad
-// command line or config (the message names the key), 3 when the server
+// Exit codes: 0 after a graceful shutdown (SIGTERM / SIGINT: sessions drain
+// their queued poses within shutdown_deadline_s), 1 when a second SIGTERM /
+// SIGINT arrives during that shutdown (exit at once), 2 for a bad command
+// line or config (the message names the key; --check-config also loads the
+// TLS certificate and key and checks that they match), 3 when the server
 // cannot start (e.g. the address is in use).
 #include <spdlog/spdlog.h>
 
 #include <CLI/CLI.hpp>
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <thread>
+#include <unistd.h>
 
 #include "server/service/server.h"
 #include "server/service/server_options.h"
@@ -68,6 +74,10 @@ int main(int argc, char** argv) {
               << resources.status().message() << "\n";
     return 2;
   }
+  if (Status s = service::CheckTlsFiles(options->tls); !s.ok()) {
+    std::cerr << "nerfvins-server: invalid config: " << config_path << ": " << s.message() << "\n";
+    return 2;
+  }
   if (check_only) {
     std::cout << "nerfvins-server: config " << config_path << " is valid\n";
     return 0;
@@ -92,7 +102,19 @@ int main(int argc, char** argv) {
   }
   int sig = 0;
   sigwait(&signals, &sig);
-  spdlog::info("received {}", sig == SIGTERM ? "SIGTERM" : "SIGINT");
+  spdlog::info("received {}: shutting down (a second signal exits at once)",
+               sig == SIGTERM ? "SIGTERM" : "SIGINT");
+  // A second SIGTERM / SIGINT during the graceful shutdown: exit now.
+  std::thread([signals] {
+    int second = 0;
+    sigset_t set = signals;
+    if (sigwait(&set, &second) == 0) {
+      static const char kMsg[] = "nerfvins-server: second signal during shutdown: exiting now\n";
+      const ssize_t n = write(STDERR_FILENO, kMsg, sizeof(kMsg) - 1);
+      (void)n;
+      std::_Exit(1);
+    }
+  }).detach();
   (*server)->Shutdown();
   return 0;
 }

@@ -3,10 +3,12 @@
 #include <yaml-cpp/yaml.h>
 
 #include <algorithm>
+#include <cctype>
 #include <filesystem>
 #include <set>
 
 #include "nerfvins/sdk/yaml_reader.h"
+#include "server/service/text.h"
 
 namespace nerfvins::service {
 namespace fs = std::filesystem;
@@ -86,16 +88,25 @@ MapScan MapCatalog::Scan() const {
 }
 
 Result<MapEntry> MapCatalog::Find(const std::string& id) const {
+  const std::string shown = SanitizeText(id);
   if (options_.dir.empty())
-    return NotFoundError("unknown map '" + id + "': this server has no maps (maps.dir is not set)");
+    return NotFoundError("unknown map '" + shown + "': this server has no maps");
+  bool valid = !id.empty() && id.size() <= 128;
+  for (char c : id) {
+    if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.'))
+      valid = false;
+  }
+  if (!valid) return NotFoundError("unknown map '" + shown + "' (not a valid map id)");
   MapScan scan = Scan();
   std::string ids;
   for (const MapEntry& e : scan.maps) {
     if (e.id == id) return e;
     ids += (ids.empty() ? "" : ", ") + e.id;
   }
-  return NotFoundError("unknown map '" + id + "' in " + options_.dir +
-                       (ids.empty() ? std::string(" (no maps there)") : " (maps: " + ids + ")"));
+  if (!list_ids_in_errors_) return NotFoundError("unknown map '" + shown + "'");
+  return NotFoundError("unknown map '" + shown + "'" +
+                       (ids.empty() ? std::string(" (no maps on this server)")
+                                    : " (maps: " + ids + ")"));
 }
 
 }  // namespace nerfvins::service

@@ -38,17 +38,26 @@ struct MapScan {
 
 class MapCatalog {
  public:
-  explicit MapCatalog(MapOptions options, std::string default_descriptor)
-      : options_(std::move(options)), default_descriptor_(std::move(default_descriptor)) {}
+  /// `list_ids_in_errors`: Find's NOT_FOUND lists the ids on offer (a
+  /// server with auth on: every caller is authenticated). Messages never
+  /// name the maps directory.
+  explicit MapCatalog(MapOptions options, std::string default_descriptor,
+                      bool list_ids_in_errors = false)
+      : options_(std::move(options)),
+        default_descriptor_(std::move(default_descriptor)),
+        list_ids_in_errors_(list_ids_in_errors) {}
 
   /// Scans maps.dir (an empty dir option gives no maps).
   MapScan Scan() const;
-  /// NOT_FOUND naming the id and the maps directory (and the ids on offer).
+  /// NOT_FOUND naming the id (escaped and capped, text.h), and the ids on
+  /// offer where list_ids_in_errors. An id that is not a valid map id (at
+  /// most 128 characters of [A-Za-z0-9_.-]) is NOT_FOUND without a scan.
   Result<MapEntry> Find(const std::string& id) const;
 
  private:
   MapOptions options_;
   std::string default_descriptor_;
+  bool list_ids_in_errors_ = false;
 };
 
 }  // namespace nerfvins::service

@@ -3,6 +3,10 @@
 #include <grpcpp/ext/proto_server_reflection_plugin.h>
 #include <grpcpp/grpcpp.h>
 #include <grpcpp/health_check_service_interface.h>
+#include <openssl/bio.h>
+#include <openssl/err.h>
+#include <openssl/pem.h>
+#include <openssl/x509.h>
 #include <spdlog/spdlog.h>
 
 #include <chrono>
@@ -26,7 +30,47 @@ Result<std::string> ReadFile(const std::string& path, const std::string& key) {
 
 int Ms(double s) { return static_cast<int>(std::min(s * 1000.0, 2.0e9)); }
 
+std::string OpenSslError() {
+  const unsigned long e = ERR_get_error();
+  ERR_clear_error();
+  if (e == 0) return "no PEM data";
+  char buf[256];
+  ERR_error_string_n(e, buf, sizeof(buf));
+  return buf;
+}
+
 }  // namespace
+
+Status CheckTlsFiles(const TlsOptions& tls) {
+  if (!tls.enabled()) return Status::Ok();
+  NV_ASSIGN_OR_RETURN(std::string cert_pem, ReadFile(tls.cert_file, "tls.cert_file"));
+  NV_ASSIGN_OR_RETURN(std::string key_pem, ReadFile(tls.key_file, "tls.key_file"));
+  ERR_clear_error();
+  BIO* cb = BIO_new_mem_buf(cert_pem.data(), static_cast<int>(cert_pem.size()));
+  X509* cert = cb ? PEM_read_bio_X509(cb, nullptr, nullptr, nullptr) : nullptr;
+  BIO_free(cb);
+  if (!cert)
+    return InvalidArgumentError("tls.cert_file: '" + tls.cert_file +
+                                "' holds no PEM certificate (" + OpenSslError() + ")");
+  BIO* kb = BIO_new_mem_buf(key_pem.data(), static_cast<int>(key_pem.size()));
+  EVP_PKEY* key = kb ? PEM_read_bio_PrivateKey(kb, nullptr, nullptr, nullptr) : nullptr;
+  BIO_free(kb);
+  if (!key) {
+    X509_free(cert);
+    return InvalidArgumentError("tls.key_file: '" + tls.key_file +
+                                "' holds no PEM private key (or it is encrypted) (" +
+                                OpenSslError() + ")");
+  }
+  const bool match = X509_check_private_key(cert, key) == 1;
+  ERR_clear_error();
+  EVP_PKEY_free(key);
+  X509_free(cert);
+  if (!match)
+    return InvalidArgumentError("tls.key_file: '" + tls.key_file +
+                                "' is not the private key of the certificate in tls.cert_file '" +
+                                tls.cert_file + "'");
+  return Status::Ok();
+}
 
 LocalizationServer::~LocalizationServer() { Shutdown(); }
 
@@ -48,11 +92,13 @@ Result<std::unique_ptr<LocalizationServer>> LocalizationServer::Start(
   std::unique_ptr<LocalizationServer> srv(new LocalizationServer());
   srv->resources_ = resources;
   srv->sessions_ = std::make_unique<SessionManager>(resources);
-  srv->service_ = std::make_unique<LocalizationService>(srv->sessions_.get(),
-                                                        TokenAuthenticator(resources->tokens));
+  auto auth = std::make_shared<const TokenAuthenticator>(resources->tokens);
+  auto limiter = std::make_shared<FailureLimiter>(o.auth.max_failures_per_minute);
+  srv->service_ = std::make_unique<LocalizationService>(srv->sessions_.get(), auth, limiter);
 
   std::shared_ptr<grpc::ServerCredentials> creds;
   if (o.tls.enabled()) {
+    NV_RETURN_IF_ERROR(CheckTlsFiles(o.tls));
     NV_ASSIGN_OR_RETURN(std::string cert, ReadFile(o.tls.cert_file, "tls.cert_file"));
     NV_ASSIGN_OR_RETURN(std::string key, ReadFile(o.tls.key_file, "tls.key_file"));
     grpc::SslServerCredentialsOptions ssl;
@@ -74,6 +120,12 @@ Result<std::unique_ptr<LocalizationServer>> LocalizationServer::Start(
   // One server per port: without this a second server would silently share it (SO_REUSEPORT).
   builder.AddChannelArgument(GRPC_ARG_ALLOW_REUSEPORT, 0);
   builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS, 5000);
+  {
+    std::vector<std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>> icpt;
+    icpt.push_back(MakeAuthInterceptorFactory(auth, limiter, o.auth.public_health,
+                                              o.auth.public_reflection));
+    builder.experimental().SetInterceptorCreators(std::move(icpt));
+  }
   srv->server_ = builder.BuildAndStart();
   if (!srv->server_ || srv->port_ == 0) {
     srv->server_.reset();
@@ -83,6 +135,25 @@ Result<std::unique_ptr<LocalizationServer>> LocalizationServer::Start(
   if (grpc::HealthCheckServiceInterface* health = srv->server_->GetHealthCheckService()) {
     health->SetServingStatus("", true);
     health->SetServingStatus(nerfvins::v1::Localization::service_full_name(), true);
+    if (o.limits.not_serving_when_full) {
+      srv->sessions_->SetFullCallback([health](bool full) {
+        spdlog::info("health: {} (limits.not_serving_when_full)",
+                     full ? "NOT_SERVING, every session slot is taken" : "SERVING, a slot is free");
+        health->SetServingStatus("", !full);
+        health->SetServingStatus(nerfvins::v1::Localization::service_full_name(), !full);
+      });
+    }
+  }
+  if (!o.tls.enabled()) {
+    const bool tokens = !resources->tokens.empty();
+    spdlog::warn(
+        "*** PLAINTEXT: no TLS on {}{}: everything on the wire, {}poses included, can be read and "
+        "altered by anyone on the path. Configure tls.cert_file/tls.key_file. ***",
+        srv->address(), o.insecure ? " (insecure: true)" : " (loopback)",
+        tokens ? "the bearer tokens and " : "");
+    if (tokens)
+      spdlog::warn("*** bearer tokens are accepted over plaintext: a listener on the path can "
+                   "steal them ***");
   }
   spdlog::info("nerfvins-server {} listening on {} ({}), max {} sessions, {}", NERFVINS_VERSION,
                srv->address(), o.tls.enabled() ? "TLS" : "plaintext, no TLS", o.max_sessions,
@@ -101,7 +172,8 @@ void LocalizationServer::Shutdown() {
   spdlog::info("shutting down: ending {} session(s)", sessions_->Snapshot().active_sessions);
   if (grpc::HealthCheckServiceInterface* health = server_->GetHealthCheckService())
     health->Shutdown();
-  // 1. Every stream ends with UNAVAILABLE; new ones are refused the same way.
+  // 1. Every stream ends with UNAVAILABLE after its queued poses are written;
+  //    new ones are refused the same way.
   sessions_->ShutdownAll(UnavailableError("server shutting down"));
   // 2. Wait until every stream has delivered its status (a client that reads
   //    nothing can hold its stream until the deadline).

@@ -5,8 +5,16 @@
 //
 // Shutdown(): the health service turns NOT_SERVING, new streams are refused
 // with UNAVAILABLE, every open stream ends with UNAVAILABLE ("server shutting
-// down"), the server stops accepting and waits for calls up to
-// shutdown_deadline_s (then cancels them), and the session workers are joined.
+// down") after the poses already queued for it have been written (a client
+// that reads gets every pose the server computed), the server stops accepting
+// and waits for calls up to shutdown_deadline_s (then cancels them), and the
+// session workers are joined.
+//
+// Transport security (issue 17, finding 5): TLS unless the config says
+// `insecure: true` (or listens on loopback only); a plaintext server warns
+// loudly at start, twice as loudly when it also accepts tokens. With
+// limits.not_serving_when_full, health turns NOT_SERVING while every session
+// slot is taken.
 #pragma once
 
 #include <memory>
@@ -23,6 +31,12 @@ class Server;
 namespace nerfvins::service {
 
 class LocalizationService;
+
+/// Loads tls.cert_file and tls.key_file as PEM (the certificate chain and the
+/// private key) and checks that the key belongs to the first certificate.
+/// OK when TLS is off. Errors name the key (tls.cert_file / tls.key_file) and
+/// what is wrong (unreadable, not PEM, mismatched key).
+Status CheckTlsFiles(const TlsOptions& tls);
 
 class LocalizationServer {
  public:

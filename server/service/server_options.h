@@ -6,8 +6,26 @@
 //
 //   listen: "127.0.0.1:50051"     # host:port; a deployment opts into 0.0.0.0
 //   tls: {cert_file: "", key_file: ""}          # both or neither (PEM)
-//   auth: {tokens: [], token_file: ""}          # no token at all = auth disabled
+//   insecure: false                # plaintext on a non-loopback address needs this
+//   auth:                          # no token at all = auth disabled
+//     tokens: []
+//     token_file: ""
+//     min_token_length: 16         # shorter tokens are a config error
+//     public_health: true          # grpc.health.v1 answers without a token
+//     public_reflection: false     # server reflection answers without a token
+//     max_failures_per_minute: 30  # failed token checks per peer address, then refused
 //   max_sessions: 16
+//   limits:                        # what one client may hold or send (issue 17)
+//     open_timeout_s: 5            # a stream must send SessionOpen within this
+//     idle_timeout_s: 60           # an open session with no input for this long ends
+//     max_sessions_per_peer: 0     # concurrent sessions per client IP address (0 = no cap)
+//     max_sessions_per_token: 0    # concurrent sessions per bearer token (0 = no cap)
+//     not_serving_when_full: false # health says NOT_SERVING while no session slot is free
+//     max_image_pixels: 16777216   # calibrations and JPEG/PNG frames larger than this are refused
+//     slow_reader: end             # outbox full: end (RESOURCE_EXHAUSTED) | drop_oldest (poses)
+//     slow_reader_timeout_s: 10    # slow_reader end: how long the outbox may stay full
+//   client_overrides:              # SessionOpen.estimator_overrides_yaml
+//     allowed_keys: [...]          # key paths clients may set ("tracker.*", "*"); [] = none
 //   max_message_bytes: 16777216
 //   keepalive: {time_s: 30, timeout_s: 10, permit_without_calls: true}
 //   queues: {frames: 2, imu_samples: 4000, responses: 64}
@@ -39,6 +57,7 @@
 // at start with the key named, never later.
 #pragma once
 
+#include <cstdint>
 #include <map>
 #include <string>
 #include <vector>
@@ -62,6 +81,19 @@ struct AuthOptions {
   /// A file with one token per line ('#' comments and blank lines skipped);
   /// its tokens are added to `tokens`. "" = none.
   std::string token_file;
+  /// Every token (inline or from the file) has at least this many
+  /// characters. [8, 4096].
+  int min_token_length = 16;
+  /// grpc.health.v1 answers without a token (load balancers and container
+  /// health checks probe it). false: it needs the token like everything else.
+  bool public_health = true;
+  /// Server reflection answers without a token. false (default): with auth
+  /// on, reflection needs the token.
+  bool public_reflection = false;
+  /// Failed token checks allowed per peer address and minute (token bucket);
+  /// beyond it every call from that address is refused with
+  /// RESOURCE_EXHAUSTED until the bucket refills. [1, 100000].
+  int max_failures_per_minute = 30;
 };
 
 struct KeepaliveOptions {
@@ -84,6 +116,46 @@ struct QueueOptions {
   /// Responses queued per session for a client that reads slowly; when full
   /// the worker waits (pose estimates) or skips (predicted poses). >= 4.
   int responses = 64;
+};
+
+/// What one client may hold or send (issue 17: one client must never crash,
+/// lock or starve the server).
+struct LimitOptions {
+  /// A stream must send its SessionOpen within this long, or it ends with
+  /// DEADLINE_EXCEEDED and frees its slot, s. (0, 3600].
+  double open_timeout_s = 5.0;
+  /// An open session that receives no message for this long ends with
+  /// DEADLINE_EXCEEDED, s. (0, 86400]. (Time spent paused by backpressure
+  /// does not count.)
+  double idle_timeout_s = 60.0;
+  /// Concurrent sessions per peer IP address / per bearer token. 0 = no cap;
+  /// else [1, max_sessions]. Beyond: RESOURCE_EXHAUSTED.
+  int max_sessions_per_peer = 0;
+  int max_sessions_per_token = 0;
+  /// Health reports NOT_SERVING while all max_sessions slots are taken (a
+  /// load balancer then sends new clients elsewhere).
+  bool not_serving_when_full = false;
+  /// Largest image, width * height: a calibration above it is refused at
+  /// open, a JPEG/PNG whose header says more is refused before decoding.
+  /// [1, 268435456].
+  int64_t max_image_pixels = 16 * 1024 * 1024;
+  /// When a session's outgoing queue (queues.responses) is full because the
+  /// client does not read: "end" waits up to slow_reader_timeout_s, then ends
+  /// the session with RESOURCE_EXHAUSTED; "drop_oldest" drops the oldest
+  /// queued pose (counted) and never waits.
+  std::string slow_reader = "end";
+  /// s, (0, 3600].
+  double slow_reader_timeout_s = 10.0;
+};
+
+/// Which estimator options a client may set with SessionOpen.estimator_overrides_yaml
+/// (server/service/override_policy.h).
+struct ClientOverrideOptions {
+  /// Dotted key paths ("tracker.num_features"), a section wildcard
+  /// ("tracker.*") or "*" (every key). [] = clients may set nothing. The
+  /// default is a short list of keys whose every valid value is cheap.
+  std::vector<std::string> allowed_keys = DefaultAllowedOverrideKeys();
+  static std::vector<std::string> DefaultAllowedOverrideKeys();
 };
 
 struct PluginOptions {
@@ -124,9 +196,14 @@ struct ServerOptions {
   /// host:port to listen on; port 0 picks a free port (see LocalizationServer::port()).
   std::string listen = "127.0.0.1:50051";
   TlsOptions tls;
+  /// Plaintext (no tls) on an address other than loopback is refused unless
+  /// this is true; the server then warns loudly at start.
+  bool insecure = false;
   AuthOptions auth;
   /// Concurrent sessions; more are refused with RESOURCE_EXHAUSTED. [1, 4096].
   int max_sessions = 16;
+  LimitOptions limits;
+  ClientOverrideOptions client_overrides;
   /// Largest message received or sent, bytes. [4096, 1 GiB].
   int max_message_bytes = 16 * 1024 * 1024;
   KeepaliveOptions keepalive;
@@ -160,6 +237,17 @@ Result<ServerOptions> LoadServerOptions(const std::string& path);
 /// All tokens: auth.tokens plus the lines of auth.token_file. Errors name the
 /// file and line.
 Result<std::vector<std::string>> LoadTokens(const AuthOptions& auth);
+
+/// `listen` split into host and port; INVALID_ARGUMENT naming `listen` for an
+/// empty host (":50051"), a bad port, or a host that is neither an IPv4
+/// address, a bracketed IPv6 address nor a host name.
+struct ListenAddress {
+  std::string host;
+  int port = 0;
+  /// 127.0.0.0/8, [::1] or "localhost".
+  bool loopback() const;
+};
+Result<ListenAddress> ParseListenAddress(const std::string& listen);
 
 /// spdlog level names ("info" -> spdlog::level::info); INVALID_ARGUMENT otherwise.
 Status CheckLogLevel(const std::string& level, const std::string& key);

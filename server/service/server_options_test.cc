@@ -37,8 +37,14 @@ TEST(ServerOptions, ParsesEveryKey) {
   const std::string yaml = R"(
 listen: "0.0.0.0:6000"
 tls: {cert_file: certs/server.crt, key_file: /abs/server.key}
-auth: {tokens: [abc, def], token_file: ""}
+auth: {tokens: [abcdefghijklmnop, 0123456789abcdef], token_file: "", min_token_length: 16,
+       public_health: false, public_reflection: true, max_failures_per_minute: 7}
+insecure: true
 max_sessions: 3
+limits: {open_timeout_s: 2, idle_timeout_s: 30, max_sessions_per_peer: 2,
+         max_sessions_per_token: 3, not_serving_when_full: true, max_image_pixels: 1000000,
+         slow_reader: drop_oldest, slow_reader_timeout_s: 4}
+client_overrides: {allowed_keys: [tracker.*, slam.max_features]}
 max_message_bytes: 1048576
 keepalive: {time_s: 20, timeout_s: 5, permit_without_calls: false}
 queues: {frames: 4, imu_samples: 500, responses: 16}
@@ -67,8 +73,22 @@ log_level: debug
   EXPECT_EQ(o.listen, "0.0.0.0:6000");
   EXPECT_EQ(o.tls.cert_file, "/etc/nv/certs/server.crt");  // relative to the config dir
   EXPECT_EQ(o.tls.key_file, "/abs/server.key");            // absolute kept
-  EXPECT_EQ(o.auth.tokens, (std::vector<std::string>{"abc", "def"}));
+  EXPECT_EQ(o.auth.tokens, (std::vector<std::string>{"abcdefghijklmnop", "0123456789abcdef"}));
+  EXPECT_FALSE(o.auth.public_health);
+  EXPECT_TRUE(o.auth.public_reflection);
+  EXPECT_EQ(o.auth.max_failures_per_minute, 7);
+  EXPECT_TRUE(o.insecure);
   EXPECT_EQ(o.max_sessions, 3);
+  EXPECT_DOUBLE_EQ(o.limits.open_timeout_s, 2);
+  EXPECT_DOUBLE_EQ(o.limits.idle_timeout_s, 30);
+  EXPECT_EQ(o.limits.max_sessions_per_peer, 2);
+  EXPECT_EQ(o.limits.max_sessions_per_token, 3);
+  EXPECT_TRUE(o.limits.not_serving_when_full);
+  EXPECT_EQ(o.limits.max_image_pixels, 1000000);
+  EXPECT_EQ(o.limits.slow_reader, "drop_oldest");
+  EXPECT_DOUBLE_EQ(o.limits.slow_reader_timeout_s, 4);
+  EXPECT_EQ(o.client_overrides.allowed_keys,
+            (std::vector<std::string>{"tracker.*", "slam.max_features"}));
   EXPECT_EQ(o.max_message_bytes, 1048576);
   EXPECT_DOUBLE_EQ(o.keepalive.time_s, 20);
   EXPECT_DOUBLE_EQ(o.keepalive.timeout_s, 5);
@@ -118,20 +138,59 @@ TEST(ServerOptions, ErrorsNameTheKey) {
   ExpectError("log_level: loud", "log_level");
   ExpectError("unknown_top_level: 1", "unknown_top_level");
   ExpectError("listen: [1, 2]", "listen");
+  // Issue 17.
+  ExpectError("listen: \":50051\"", "the host is empty");
+  ExpectError("listen: \"300.1.1.1:5\"", "not an IPv4 address");
+  ExpectError("listen: \"bad host!:5\"", "not a host name");
+  ExpectError("listen: \"0.0.0.0:50051\"", "insecure: true");
+  ExpectError("auth: {tokens: [x]}", "auth.min_token_length is 16");
+  ExpectError("auth: {min_token_length: 4}", "auth.min_token_length");
+  ExpectError("auth: {max_failures_per_minute: 0}", "auth.max_failures_per_minute");
+  ExpectError("limits: {open_timeout_s: 0}", "limits.open_timeout_s");
+  ExpectError("limits: {idle_timeout_s: .inf}", "limits.idle_timeout_s");
+  ExpectError("limits: {max_sessions_per_peer: 100}", "limits.max_sessions_per_peer");
+  ExpectError("limits: {max_image_pixels: 0}", "limits.max_image_pixels");
+  ExpectError("limits: {slow_reader: wait}", "limits.slow_reader");
+  ExpectError("limits: {bogus: 1}", "limits.bogus");
+  ExpectError("client_overrides: {allowed_keys: [\"tracker.*.x\"]}",
+              "client_overrides.allowed_keys[0]");
+  ExpectError("client_overrides: {allowed_keys: [\"Tracker\"]}", "client_overrides.allowed_keys[0]");
+}
+
+TEST(ServerOptions, ListenAddresses) {
+  for (const char* ok : {"127.0.0.1:0", "0.0.0.0:50051", "localhost:1", "[::1]:5", "[::]:5",
+                         "my-host.example:443"}) {
+    EXPECT_TRUE(ParseListenAddress(ok).ok()) << ok;
+  }
+  EXPECT_TRUE(ParseListenAddress("127.0.0.2:9")->loopback());
+  EXPECT_TRUE(ParseListenAddress("[::1]:9")->loopback());
+  EXPECT_FALSE(ParseListenAddress("0.0.0.0:9")->loopback());
+  EXPECT_EQ(ParseListenAddress("10.0.0.1:77")->port, 77);
 }
 
 TEST(ServerOptions, LoadFileAndTokens) {
   const std::string dir = testkit::MakeTempDir("server_options");
   {
-    std::ofstream(dir + "/tokens.txt") << "# comment\n\n  tok-1  \ntok-2\n";
-    std::ofstream(dir + "/server.yaml") << "auth: {tokens: [tok-0], token_file: tokens.txt}\n";
+    std::ofstream(dir + "/tokens.txt")
+        << "# comment\n\n  token-1-abcdefghij  \ntoken-2-abcdefghij\n";
+    std::ofstream(dir + "/server.yaml")
+        << "auth: {tokens: [token-0-abcdefghij], token_file: tokens.txt}\n";
   }
   Result<ServerOptions> r = LoadServerOptions(dir + "/server.yaml");
   ASSERT_TRUE(r.ok()) << r.status().ToString();
   EXPECT_EQ(r->auth.token_file, dir + "/tokens.txt");
   Result<std::vector<std::string>> t = LoadTokens(r->auth);
   ASSERT_TRUE(t.ok()) << t.status().ToString();
-  EXPECT_EQ(*t, (std::vector<std::string>{"tok-0", "tok-1", "tok-2"}));
+  EXPECT_EQ(*t, (std::vector<std::string>{"token-0-abcdefghij", "token-1-abcdefghij",
+                                           "token-2-abcdefghij"}));
+  // A short token in the file is refused, naming the line.
+  std::ofstream(dir + "/short.txt") << "# comment\nabc\n";
+  AuthOptions a;
+  a.token_file = dir + "/short.txt";
+  Result<std::vector<std::string>> st = LoadTokens(a);
+  ASSERT_FALSE(st.ok());
+  EXPECT_NE(st.status().message().find("short.txt:2"), std::string::npos) << st.status().message();
+  EXPECT_NE(st.status().message().find("min_token_length"), std::string::npos);
 
   Result<ServerOptions> missing = LoadServerOptions(dir + "/nope.yaml");
   EXPECT_EQ(missing.status().code(), StatusCode::kNotFound);

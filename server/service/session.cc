@@ -4,7 +4,10 @@
 #include <spdlog/spdlog.h>
 
 #include <cmath>
+#include <cstdio>
 #include <ctime>
+#include <iterator>
+#include <limits>
 
 #include "server/service/conversions.h"
 #include "server/service/frame_decoder.h"
@@ -51,7 +54,42 @@ std::shared_ptr<spdlog::logger> MakeSessionLogger(const std::string& id) {
   return log;
 }
 
+std::string Seconds(double s) {
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "%.3g", s);
+  return buf;
+}
+
+// a + b, clamped to the int64 range.
+int64_t SaturatingAdd(int64_t a, int64_t b) {
+  int64_t r = 0;
+  if (__builtin_add_overflow(a, b, &r))
+    return b > 0 ? std::numeric_limits<int64_t>::max() : std::numeric_limits<int64_t>::min();
+  return r;
+}
+
+Status CheckStamp(int64_t t_ns, const char* what) {
+  if (t_ns > kMaxAbsStampNs || t_ns < -kMaxAbsStampNs)
+    return InvalidArgumentError(std::string(what) + " stamp " + std::to_string(t_ns) +
+                                " ns is out of range (|t| <= 2^62 ns)");
+  return Status::Ok();
+}
+
 }  // namespace
+
+SessionLimits SessionLimitsFrom(const ServerOptions& o) {
+  SessionLimits l;
+  l.frame_queue = o.queues.frames;
+  l.imu_queue = o.queues.imu_samples;
+  l.response_queue = o.queues.responses;
+  l.open_timeout_s = o.limits.open_timeout_s;
+  l.idle_timeout_s = o.limits.idle_timeout_s;
+  l.slow_reader =
+      o.limits.slow_reader == "drop_oldest" ? SlowReaderPolicy::kDropOldest : SlowReaderPolicy::kEnd;
+  l.slow_reader_timeout_s = o.limits.slow_reader_timeout_s;
+  l.max_image_pixels = o.limits.max_image_pixels;
+  return l;
+}
 
 Session::Session(std::string id, std::shared_ptr<const ServerResources> resources,
                  SessionLimits limits, bool threaded)
@@ -60,7 +98,8 @@ Session::Session(std::string id, std::shared_ptr<const ServerResources> resource
       limits_(limits),
       threaded_(threaded),
       created_(Clock::now()),
-      log_(MakeSessionLogger(id_)) {}
+      log_(MakeSessionLogger(id_)),
+      last_input_(created_) {}
 
 Session::~Session() {
   Detach();
@@ -105,6 +144,7 @@ Status Session::CheckImuBatch(const pb::ImuBatch& batch, std::vector<ImuSample>*
   for (int i = 0; i < batch.samples_size(); ++i) {
     const pb::ImuSample& s = batch.samples(i);
     const std::string path = "imu.samples[" + std::to_string(i) + "]";
+    NV_RETURN_IF_ERROR(CheckStamp(s.t_ns(), "imu"));
     Result<ImuSample> x = FromProto(s, path);
     if (!x.ok()) return x.status().WithContext("imu sample at " + std::to_string(s.t_ns()) + " ns");
     if (prev && x->t_ns <= *prev) {
@@ -123,6 +163,7 @@ Status Session::CheckImuBatch(const pb::ImuBatch& batch, std::vector<ImuSample>*
 Status Session::CheckFrame(const pb::Frame& frame) {
   NV_RETURN_IF_ERROR(CheckFrameHeader(frame, frame_width_, frame_height_));
   const int64_t t = frame.t_ns();
+  NV_RETURN_IF_ERROR(CheckStamp(t, "frame"));
   if (last_frame_t_ns_ && t <= *last_frame_t_ns_) {
     return FailedPreconditionError(
         "frame stamp " + std::to_string(t) + " ns is " +
@@ -135,8 +176,10 @@ Status Session::CheckFrame(const pb::Frame& frame) {
         " ns arrived before any IMU sample: the session is not ready for "
         "frames (send the IMU up to a frame's time before the frame)");
   }
-  const int64_t t_imu = t + time_offset_ns_;
-  if (t_imu > *last_imu_t_ns_ + imu_lead_tolerance_ns_) {
+  // Saturating: stamps are bounded (CheckStamp) and so are the offset and the
+  // tolerance, but no sum may wrap around past the check (issue 17, finding 10).
+  const int64_t t_imu = SaturatingAdd(t, time_offset_ns_);
+  if (t_imu > SaturatingAdd(*last_imu_t_ns_, imu_lead_tolerance_ns_)) {
     return FailedPreconditionError(
         "frame at " + std::to_string(t) + " ns (imu time " + std::to_string(t_imu) +
         " ns) is ahead of the IMU stream, whose newest sample is at " +
@@ -157,6 +200,7 @@ ReadAction Session::OnMessage(pb::ClientMessage&& msg, Clock::time_point receive
   bool notify = false;
   {
     std::lock_guard<std::mutex> lk(in_mu_);
+    last_input_ = received;
     switch (phase_) {
       case Phase::kAwaitOpen:
         if (!msg.has_open()) {
@@ -195,8 +239,7 @@ ReadAction Session::OnMessage(pb::ClientMessage&& msg, Clock::time_point receive
                 Event ev;
                 ev.kind = Event::kImu;
                 ev.imu = s;
-                events_.push_back(std::move(ev));
-                ++imu_depth_;
+                PushEventLocked(std::move(ev));
               } else {
                 held_imu_.push_back(s);
               }
@@ -221,30 +264,28 @@ ReadAction Session::OnMessage(pb::ClientMessage&& msg, Clock::time_point receive
                 action = ReadAction::kPause;
                 break;
               }
-              // Latest-wins: drop the oldest queued frame (its IMU stays).
-              for (Event& ev : events_) {
-                if (ev.kind == Event::kFrame && ev.frame) {
-                  ev.frame.reset();
-                  --frame_depth_;
-                  ++frames_dropped_;
-                  break;
-                }
+              // Latest-wins: drop the oldest queued frame (its IMU stays), O(1).
+              if (!frames_.empty()) {
+                events_.erase(frames_.front());
+                frames_.pop_front();
+                --frame_depth_;
+                ++frames_dropped_;
               }
             }
             Event ev;
             ev.kind = Event::kFrame;
             ev.frame = std::move(item);
-            events_.push_back(std::move(ev));
-            ++frame_depth_;
+            PushEventLocked(std::move(ev));
             notify = true;
             break;
           }
           case pb::ClientMessage::kEnd: {
             Event ev;
             ev.kind = Event::kEnd;
-            ev.reason = msg.end().reason().empty() ? std::string("client ended the session")
-                                                   : msg.end().reason().substr(0, 500);
-            events_.push_back(std::move(ev));
+            ev.reason = msg.end().reason().empty()
+                            ? std::string("client ended the session")
+                            : SanitizeText(msg.end().reason(), 200);
+            PushEventLocked(std::move(ev));
             phase_ = Phase::kEnding;
             action = ReadAction::kStop;
             notify = true;
@@ -279,7 +320,41 @@ void Session::OnInputEnded() {
 
 void Session::Cancel(const std::string& why) { End(Status(StatusCode::kCancelled, why), false); }
 
-void Session::Shutdown(const Status& status) { End(status, false); }
+void Session::Shutdown(const Status& status) { End(status, true); }
+
+bool Session::CheckTimeouts(Clock::time_point now) {
+  if (ended_) return false;
+  Status timeout;
+  {
+    std::lock_guard<std::mutex> lk(in_mu_);
+    const double since_input = std::chrono::duration<double>(now - last_input_).count();
+    if (phase_ == Phase::kAwaitOpen && since_input > limits_.open_timeout_s) {
+      timeout = DeadlineExceededError(
+          "no SessionOpen within " + Seconds(limits_.open_timeout_s) +
+          " s of the stream's start (limits.open_timeout_s): the stream is closed and its "
+          "session slot freed");
+    } else if (phase_ == Phase::kOpen && !read_paused_ && since_input > limits_.idle_timeout_s) {
+      timeout = DeadlineExceededError("no message for " + Seconds(since_input) +
+                                      " s (limits.idle_timeout_s = " +
+                                      Seconds(limits_.idle_timeout_s) +
+                                      " s): the idle session is closed");
+    }
+  }
+  if (timeout.ok()) return false;
+  End(timeout, true);
+  return true;
+}
+
+void Session::PushEventLocked(Event&& ev) {
+  const Event::Kind kind = ev.kind;
+  events_.push_back(std::move(ev));
+  if (kind == Event::kFrame) {
+    frames_.push_back(std::prev(events_.end()));
+    ++frame_depth_;
+  } else if (kind == Event::kImu) {
+    ++imu_depth_;
+  }
+}
 
 bool Session::AdmitHeldLocked() {
   while (!held_imu_.empty() && imu_depth_ < limits_.imu_queue) {
@@ -287,17 +362,17 @@ bool Session::AdmitHeldLocked() {
     ev.kind = Event::kImu;
     ev.imu = held_imu_.front();
     held_imu_.pop_front();
-    events_.push_back(std::move(ev));
-    ++imu_depth_;
+    PushEventLocked(std::move(ev));
   }
   if (held_imu_.empty() && held_frame_ && frame_depth_ < limits_.frame_queue) {
     Event ev;
     ev.kind = Event::kFrame;
     ev.frame = std::move(held_frame_);
-    events_.push_back(std::move(ev));
-    ++frame_depth_;
+    PushEventLocked(std::move(ev));
   }
-  return held_imu_.empty() && !held_frame_;
+  const bool all_in = held_imu_.empty() && !held_frame_;
+  if (all_in) last_input_ = Clock::now();  // the pause is over: idle time starts now
+  return all_in;
 }
 
 // ---------------------------------------------------------------------------
@@ -321,26 +396,56 @@ bool Session::OutgoingEmpty() const {
 }
 
 bool Session::Emit(pb::ServerMessage&& msg, bool droppable) {
+  bool stalled = false;
   {
     std::unique_lock<std::mutex> lk(out_mu_);
     if (ended_) return false;
-    if (droppable && static_cast<int>(outbox_.size()) >= limits_.response_queue) {
+    const auto full = [&] { return static_cast<int>(outbox_.size()) >= limits_.response_queue; };
+    if (droppable && full()) {
       ++predicted_skipped_;
       return true;
     }
-    out_cv_.wait(lk, [&] {
-      return ended_.load() || static_cast<int>(outbox_.size()) < limits_.response_queue;
-    });
+    if (full() && limits_.slow_reader == SlowReaderPolicy::kDropOldest) {
+      // The oldest queued pose goes (the queue holds at most response_queue
+      // messages, so this scan is bounded and off the frame path).
+      for (auto it = outbox_.begin(); it != outbox_.end(); ++it) {
+        if (it->has_pose() || it->has_predicted_pose()) {
+          outbox_.erase(it);
+          ++poses_dropped_;
+          break;
+        }
+      }
+    }
+    const auto until =
+        Clock::now() + std::chrono::microseconds(
+                           static_cast<int64_t>(limits_.slow_reader_timeout_s * 1e6));
+    const bool room = out_cv_.wait_until(lk, until, [&] { return ended_.load() || !full(); });
     if (ended_) return false;
-    outbox_.push_back(std::move(msg));
+    if (!room) {
+      stalled = true;
+    } else {
+      outbox_.push_back(std::move(msg));
+    }
+  }
+  if (stalled) {
+    End(ResourceExhaustedError(
+            "the client read no response for " + Seconds(limits_.slow_reader_timeout_s) +
+            " s while " + std::to_string(limits_.response_queue) +
+            " were queued (limits.slow_reader = end): the session is closed"),
+        false);
+    return false;
   }
   if (auto t = transport()) t->OnOutgoing();
   return true;
 }
 
-void Session::End(const Status& status, bool drain) {
+void Session::End(const Status& raw_status, bool drain) {
   bool expected = false;
   if (!ended_.compare_exchange_strong(expected, true)) return;
+  // What the client and the log see: capped, escaped, no server paths.
+  const Status status =
+      raw_status.ok() ? raw_status
+                      : Status(raw_status.code(), SanitizeText(ScrubPaths(raw_status.message()), 1024));
   {
     std::lock_guard<std::mutex> lk(status_mu_);
     final_status_ = status;
@@ -353,8 +458,8 @@ void Session::End(const Status& status, bool drain) {
   { std::lock_guard<std::mutex> lk(out_mu_); }
   out_cv_.notify_all();
   if (status.ok()) {
-    log_->info("ended: {} frames processed, {} dropped", frames_processed_.load(),
-               frames_dropped_.load());
+    log_->info("ended: {} frames processed, {} dropped, {} poses dropped (slow reader)",
+               frames_processed_.load(), frames_dropped_.load(), poses_dropped_.load());
   } else if (status.code() == StatusCode::kCancelled || status.code() == StatusCode::kUnavailable) {
     log_->info("ended: {}", status.ToString());
   } else {
@@ -418,6 +523,16 @@ Status Session::DoOpen() {
     open = *open_msg_;
   }
   NV_ASSIGN_OR_RETURN(SessionSetup setup, ResolveSessionOpen(*resources_, open));
+  {
+    const Camera& cam = setup.pipeline.calibration.camera;
+    const int64_t pixels = static_cast<int64_t>(cam.width()) * cam.height();
+    if (pixels > limits_.max_image_pixels)
+      return InvalidArgumentError("open.calibration: the camera is " + std::to_string(cam.width()) +
+                                  "x" + std::to_string(cam.height()) + " = " +
+                                  std::to_string(pixels) +
+                                  " pixels, above this server's limits.max_image_pixels = " +
+                                  std::to_string(limits_.max_image_pixels));
+  }
   const std::string map_id = setup.map_id;
   NV_ASSIGN_OR_RETURN(pipeline_, SessionPipeline::Create(std::move(setup.pipeline)));
   const CameraCalibration& calib = pipeline_->calibration();
@@ -430,12 +545,14 @@ Status Session::DoOpen() {
         std::llround(pipeline_->options().propagator.max_imu_extrapolation_s * 1e9));
     lossless_ = setup.lossless;
     send_predicted_ = setup.send_predicted_poses;
-    client_name_ = setup.client_name;
+    client_name_ = SanitizeText(setup.client_name);
     map_id_ = map_id;
     if (phase_ == Phase::kOpening) phase_ = Phase::kOpen;
+    last_input_ = Clock::now();  // opening (e.g. loading a map) is not idle time
   }
-  log_->info("opened: client '{}', {}x{} camera, preset '{}', {}{}{}", setup.client_name,
-             calib.camera.width(), calib.camera.height(), setup.preset,
+  log_->info("opened: client '{}', {}x{} camera, preset '{}', {}{}{}",
+             SanitizeText(setup.client_name), calib.camera.width(), calib.camera.height(),
+             SanitizeText(setup.preset),
              map_id.empty() ? std::string("VIO only") : "map '" + map_id + "'",
              setup.lossless ? ", lossless" : "",
              open.has_initial_state() ? ", initial state given" : "");
@@ -477,7 +594,10 @@ void Session::RunLoop(bool blocking) {
         ev = std::move(events_.front());
         events_.pop_front();
         if (ev.kind == Event::kImu) --imu_depth_;
-        if (ev.kind == Event::kFrame && ev.frame) --frame_depth_;
+        if (ev.kind == Event::kFrame) {
+          frames_.pop_front();  // it indexed this event (frames are in queue order)
+          --frame_depth_;
+        }
         if (read_paused_ && phase_ == Phase::kOpen && AdmitHeldLocked()) {
           read_paused_ = false;
           resume = true;
@@ -493,7 +613,6 @@ void Session::RunLoop(bool blocking) {
     if (resume) {
       if (auto t = transport()) t->OnResumeReading();
     }
-    if (ev.kind == Event::kFrame && !ev.frame) continue;  // dropped (latest-wins)
     if (!ProcessEvent(ev)) return;
     UpdateCpuTime();
   }
@@ -522,7 +641,11 @@ bool Session::ProcessImu(const ImuSample& s) {
   Status st = pipeline_->AddImu(s);
   ++imu_processed_;
   if (st.code() == StatusCode::kDataLoss) {
-    log_->warn("{}", st.message());
+    int64_t suppressed = 0;
+    if (warn_limiter_.Allow(&suppressed))
+      log_->warn("{}{}", st.message(),
+                 suppressed > 0 ? " (" + std::to_string(suppressed) + " similar warnings suppressed)"
+                                : std::string());
   } else if (!st.ok()) {
     End(st, true);
     return false;
@@ -543,7 +666,8 @@ bool Session::ProcessImu(const ImuSample& s) {
 
 bool Session::ProcessFrame(FrameItem& item) {
   const int64_t t_ns = item.frame.t_ns();
-  Result<cv::Mat> image = DecodeFrame(item.frame, frame_width_, frame_height_);
+  Result<cv::Mat> image =
+      DecodeFrame(item.frame, frame_width_, frame_height_, limits_.max_image_pixels);
   if (!image.ok()) {
     End(image.status(), true);
     return false;
@@ -584,11 +708,13 @@ SessionStats Session::Stats() const {
     s.map_id = map_id_;
     s.frame_queue_depth = frame_depth_;
     s.imu_queue_depth = imu_depth_;
+    s.queued_events = static_cast<int>(events_.size());
     s.lossless = lossless_;
   }
   s.frames_processed = frames_processed_.load();
   s.frames_dropped = frames_dropped_.load();
   s.predicted_poses_skipped = predicted_skipped_.load();
+  s.poses_dropped = poses_dropped_.load();
   s.imu_samples_processed = imu_processed_.load();
   s.cpu_seconds = cpu_seconds_.load();
   s.age_seconds = std::chrono::duration<double>(Clock::now() - created_).count();

@@ -8,6 +8,7 @@
 
 #include "nerfvins/sdk/yaml_reader.h"
 #include "server/sensor/io.h"
+#include "server/service/override_policy.h"
 
 namespace nerfvins::service {
 namespace fs = std::filesystem;
@@ -94,7 +95,8 @@ Result<std::shared_ptr<const ServerResources>> PrepareServerResources(
   Result<PluginHost> host = PluginHost::Create(options.plugins.host);
   if (!host.ok()) return host.status().WithContext("plugins");
   res->plugin_host = std::make_unique<PluginHost>(std::move(*host));
-  res->maps = std::make_unique<MapCatalog>(options.maps, options.plugins.default_descriptor);
+  res->maps = std::make_unique<MapCatalog>(options.maps, options.plugins.default_descriptor,
+                                           /*list_ids_in_errors=*/!res->tokens.empty());
   if (!options.estimator.default_preset.empty()) {
     Result<estimator::LocalizerOptions> p = LoadPreset(*res, options.estimator.default_preset);
     if (!p.ok()) return p.status().WithContext("estimator.default_preset");
@@ -127,9 +129,12 @@ Result<estimator::LocalizerOptions> LoadPreset(const ServerResources& res,
                          "': this server has no presets (estimator.presets_dir is not set)");
   const std::string path = (fs::path(dir) / (name + ".yaml")).string();
   std::error_code ec;
+  // No server paths in client messages; the list of presets only where
+  // every caller is authenticated (auth on).
   if (!fs::is_regular_file(path, ec))
-    return NotFoundError("unknown estimator preset '" + name + "' (no " + path +
-                         "; presets: " + Join(PresetNames(dir)) + ")");
+    return NotFoundError("unknown estimator preset '" + name + "'" +
+                         (res.tokens.empty() ? std::string()
+                                             : " (presets: " + Join(PresetNames(dir)) + ")"));
   Result<estimator::LocalizerOptions> o = estimator::LoadLocalizerOptions(path);
   if (!o.ok()) {
     // A broken preset file is the server's problem, not the client's.
@@ -179,8 +184,10 @@ Result<SessionSetup> ResolveSessionOpen(const ServerResources& res, const pb::Se
         std::vector<std::string> names;
         for (const auto& [n, c] : res.calibrations) names.push_back(n);
         return NotFoundError(
-            "unknown calibration name '" + open.calibration_name() +
-            "' (server calibrations: " + (names.empty() ? std::string("none") : Join(names)) + ")");
+            "unknown calibration name '" + open.calibration_name() + "'" +
+            (res.tokens.empty() ? std::string()
+                                : " (server calibrations: " +
+                                      (names.empty() ? std::string("none") : Join(names)) + ")"));
       }
       pc.calibration = it->second.camera;
       pc.imu_noise = it->second.imu;
@@ -202,9 +209,10 @@ Result<SessionSetup> ResolveSessionOpen(const ServerResources& res, const pb::Se
     pc.map_updater = preset.map;
   }
   if (!open.estimator_overrides_yaml().empty()) {
+    // The server's policy: allowed keys, then the options' ranges (override_policy.h).
     NV_ASSIGN_OR_RETURN(pc.estimator,
-                        MergeEstimatorOverrides(pc.estimator, open.estimator_overrides_yaml(),
-                                                "open.estimator_overrides_yaml"));
+                        ApplyClientOverrides(pc.estimator, open.estimator_overrides_yaml(),
+                                             opt.client_overrides, "open.estimator_overrides_yaml"));
   }
 
   // ---- initial state ------------------------------------------------------------

@@ -20,9 +20,11 @@ class FakeTransport : public SessionTransport {
  public:
   explicit FakeTransport(Session* s) : session_(s) {}
   void OnOutgoing() override {
+    if (hold) return;  // a client that does not read
     pb::ServerMessage m;
     while (session_->PopOutgoing(&m)) out.push_back(m);
   }
+  bool hold = false;
   void OnResumeReading() override { ++resumes; }
   void OnFinish(const Status& s, bool) override {
     finished = true;
@@ -291,6 +293,18 @@ TEST(Session, EstimatorOverridesApply) {
   pb::SessionOpen open = MakeOpen(s);
   open.set_estimator_overrides_yaml("tracker: {num_features: 40}\nstate: {max_clones: 5}");
   h.Open(open);
+  // state.max_clones is not on the default list of keys clients may set.
+  ExpectEnded(h, StatusCode::kInvalidArgument, "state.max_clones = 5: clients may not set");
+}
+
+TEST(Session, EstimatorOverridesApplyWhereAllowed) {
+  SyntheticStream s = MakeSyntheticStream(Duration(0.5));
+  ServerOptions o;
+  o.client_overrides.allowed_keys = {"tracker.*", "state.max_clones"};
+  Harness h({}, o);
+  pb::SessionOpen open = MakeOpen(s);
+  open.set_estimator_overrides_yaml("tracker: {num_features: 40}\nstate: {max_clones: 5}");
+  h.Open(open);
   EXPECT_FALSE(h.transport->finished) << h.transport->status.ToString();
   for (auto& m : MakeDataMessages(s)) {
     h.Send(m);
@@ -414,6 +428,174 @@ TEST(Session, CancelEndsWithoutDrain) {
   pb::ClientMessage m;
   m.mutable_imu();
   EXPECT_EQ(h.Send(m), ReadAction::kStop);
+}
+
+// ---- issue 17: one client must never crash, lock or starve the server ----
+
+// Finding 4: every dropped frame used to leave a tombstone in the queue that
+// later frames scanned past; a client sending frames 1 ns apart (always
+// within the IMU tolerance) grew the queue without bound while the worker
+// was stalled.
+TEST(Session, DroppedFramesLeaveNothingBehind) {
+  SyntheticStream s = MakeSyntheticStream(Duration(0.5));
+  SessionLimits limits;
+  limits.frame_queue = 2;
+  Harness h(limits);
+  h.Open(MakeOpen(s));
+  pb::ClientMessage imu;
+  ToProto(s.imu[0], imu.mutable_imu()->add_samples());
+  ASSERT_EQ(h.Send(imu), ReadAction::kContinue);
+  pb::Frame f = testing::MakeFrame(s, 0);
+  for (int i = 0; i < 20000; ++i) {
+    pb::ClientMessage m;
+    *m.mutable_frame() = f;
+    m.mutable_frame()->set_t_ns(s.imu[0].t_ns - 5'000'000 + i);  // within the 10 ms tolerance
+    ASSERT_EQ(h.Send(m), ReadAction::kContinue) << i << " " << h.transport->status.ToString();
+  }
+  const SessionStats st = h.session.Stats();
+  EXPECT_EQ(st.frames_dropped, 20000 - 2);
+  EXPECT_EQ(st.frame_queue_depth, 2);
+  EXPECT_LE(st.queued_events, 3) << "dropped frames must not stay queued";
+}
+
+// Finding 3: a stream that never opens, or goes idle, loses its slot.
+TEST(Session, OpenDeadlineAndIdleTimeout) {
+  SyntheticStream s = MakeSyntheticStream(Duration(0.5));
+  SessionLimits limits;
+  limits.open_timeout_s = 5;
+  limits.idle_timeout_s = 60;
+  {
+    Harness h(limits);
+    const auto t0 = Session::Clock::now();
+    EXPECT_FALSE(h.session.CheckTimeouts(t0 + std::chrono::seconds(4)));
+    EXPECT_TRUE(h.session.CheckTimeouts(t0 + std::chrono::seconds(6)));
+    ExpectEnded(h, StatusCode::kDeadlineExceeded, "no SessionOpen within 5 s");
+  }
+  {
+    Harness h(limits);
+    h.Open(MakeOpen(s));
+    const auto t0 = Session::Clock::now();
+    EXPECT_FALSE(h.session.CheckTimeouts(t0 + std::chrono::seconds(30)));
+    EXPECT_FALSE(h.transport->finished);
+    EXPECT_TRUE(h.session.CheckTimeouts(t0 + std::chrono::seconds(61)));
+    ExpectEnded(h, StatusCode::kDeadlineExceeded, "idle session is closed");
+  }
+}
+
+// Finding 10: stamps near the int64 limits cannot wrap around the checks.
+TEST(Session, StampArithmeticCannotOverflow) {
+  SyntheticStream s = MakeSyntheticStream(Duration(0.5));
+  for (const int64_t t : {std::numeric_limits<int64_t>::max(), int64_t{9'000'000'000'000'000'000},
+                          std::numeric_limits<int64_t>::min()}) {
+    Harness h;
+    h.Open(MakeOpen(s));
+    pb::ClientMessage imu;
+    ToProto(s.imu[0], imu.mutable_imu()->add_samples());
+    h.Send(imu);
+    pb::ClientMessage m;
+    *m.mutable_frame() = testing::MakeFrame(s, 0);
+    m.mutable_frame()->set_t_ns(t);
+    EXPECT_EQ(h.Send(m), ReadAction::kStop) << t;
+    ExpectEnded(h, StatusCode::kInvalidArgument, "out of range");
+  }
+  // The largest accepted stamp, far ahead of the IMU: not ready.
+  Harness h;
+  h.Open(MakeOpen(s));
+  pb::ClientMessage imu;
+  ToProto(s.imu[0], imu.mutable_imu()->add_samples());
+  h.Send(imu);
+  pb::ClientMessage m;
+  *m.mutable_frame() = testing::MakeFrame(s, 0);
+  m.mutable_frame()->set_t_ns(kMaxAbsStampNs);
+  EXPECT_EQ(h.Send(m), ReadAction::kStop);
+  ExpectEnded(h, StatusCode::kFailedPrecondition, "ahead of the IMU stream");
+}
+
+TEST(Session, PhysicallyImpossibleValuesAreRefused) {
+  SyntheticStream s = MakeSyntheticStream(Duration(0.5));
+  {
+    Harness h;
+    pb::SessionOpen open = MakeOpen(s);
+    open.mutable_calibration()->mutable_camera()->set_fx(1e-300);
+    h.Open(open);
+    ExpectEnded(h, StatusCode::kInvalidArgument, "open.calibration.camera.fx must be in [1, 1000000] px");
+  }
+  {
+    Harness h;
+    h.Open(MakeOpen(s));
+    pb::ClientMessage m;
+    ToProto(s.imu[0], m.mutable_imu()->add_samples());
+    m.mutable_imu()->mutable_samples(0)->mutable_accel()->set_z(1e300);
+    EXPECT_EQ(h.Send(m), ReadAction::kStop);
+    ExpectEnded(h, StatusCode::kInvalidArgument, "imu.samples[0].accel.z must be finite and within");
+  }
+  {
+    ServerOptions o;
+    o.limits.max_image_pixels = 100 * 100;
+    Harness h(SessionLimitsFrom(o), o);
+    h.Open(MakeOpen(s));
+    ExpectEnded(h, StatusCode::kInvalidArgument, "above this server's limits.max_image_pixels");
+  }
+}
+
+// Finding 4: a client that never reads. "end": the session ends after the
+// stall timeout; "drop_oldest": the oldest poses go and the worker goes on.
+TEST(Session, SlowReaderPolicies) {
+  SyntheticStream s = MakeSyntheticStream(Duration(1.0));
+  const int frames = static_cast<int>(s.frame_t_ns.size());
+  {
+    SessionLimits limits;
+    limits.response_queue = 4;
+    limits.frame_queue = 1000;
+    limits.slow_reader = SlowReaderPolicy::kEnd;
+    limits.slow_reader_timeout_s = 0.2;
+    Harness h(limits);
+    h.transport->hold = true;
+    h.Open(MakeOpen(s));
+    for (auto& m : MakeDataMessages(s)) {
+      if (h.Send(m) == ReadAction::kStop) break;
+    }
+    h.session.RunPendingWork();
+    ExpectEnded(h, StatusCode::kResourceExhausted, "the client read no response for 0.2 s");
+  }
+  {
+    SessionLimits limits;
+    limits.response_queue = 4;
+    limits.frame_queue = 1000;
+    limits.slow_reader = SlowReaderPolicy::kDropOldest;
+    Harness h(limits);
+    h.transport->hold = true;
+    h.Open(MakeOpen(s));
+    for (auto& m : MakeDataMessages(s)) ASSERT_EQ(h.Send(m), ReadAction::kContinue);
+    h.session.RunPendingWork();
+    EXPECT_FALSE(h.transport->finished);
+    EXPECT_EQ(h.session.Stats().frames_processed, frames);
+    // SessionInfo + 3 poses fit; the other poses were dropped, oldest first.
+    EXPECT_EQ(h.session.Stats().poses_dropped, frames - 3);
+    h.transport->hold = false;
+    h.transport->OnOutgoing();
+    ASSERT_EQ(h.Count(pb::ServerMessage::kPose), 3);
+    EXPECT_EQ(h.transport->out.back().pose().t_ns(), s.frame_t_ns.back());
+  }
+}
+
+TEST(Session, ClientTextIsCappedAndEscaped) {
+  SyntheticStream s = MakeSyntheticStream(Duration(0.5));
+  Harness h;
+  pb::SessionOpen open = MakeOpen(s);
+  open.set_client_name("evil\n[2026-01-01 00:00:00.000] [server] [info] forged line" +
+                       std::string(5000, 'x'));
+  h.Open(open);
+  const std::string name = h.session.Stats().client_name;
+  EXPECT_EQ(name.find('\n'), std::string::npos);
+  EXPECT_NE(name.find("evil\\n"), std::string::npos) << name;
+  EXPECT_LT(name.size(), 200u);
+  pb::ClientMessage end;
+  end.mutable_end()->set_reason(std::string(1 << 20, 'r'));
+  h.Send(end);
+  h.session.RunPendingWork();
+  ASSERT_TRUE(h.transport->out.back().has_ended());
+  EXPECT_LT(h.transport->out.back().ended().reason().size(), 300u);
 }
 
 }  // namespace

@@ -18,6 +18,9 @@
 # Service tests = the test executables named service_*_test, client_*_test,
 # loadbalancer_test and health_probe_test (found with `ninja -t targets`, so
 # new ones join automatically), except *e2e* ones (label e2e, not run here).
+# That includes service_security_test (tests/security: the issue-17 probes
+# against the real nerfvins-server, which is then built with the same
+# sanitizer, so the probes run under ASan / TSan end to end).
 # ctest names each GoogleTest case "<executable>.Suite.Name" (older trees:
 # "Suite.Name"), so the script runs
 #   ctest -R '^(exe1|...|Suite1|...)\.' -L 'integration|unit' -LE slow

@@ -300,9 +300,14 @@ TEST(DockerConfigTest, ContainerServerConfigPassesCheckConfig) {
   std::string yaml = ReadFileText(src + "/docker/config/server.yaml");
   ASSERT_NE(yaml.find("listen: \"0.0.0.0:50051\""), std::string::npos)
       << "the container must listen on 0.0.0.0";
+  // The secrets volume, filled as on a first start (docker/secrets-init.sh).
+  std::string init_out;
+  ASSERT_EQ(RunCommand(src + "/docker/secrets-init.sh", {"--dir", dir + "/secrets"}, &init_out), 0)
+      << init_out;
   // The image's paths -> this tree.
   const std::vector<std::pair<std::string, std::string>> paths = {
       {"/opt/nerfvins/share/nerfvins/config/estimator", src + "/config/estimator"},
+      {"/var/lib/nerfvins/secrets", dir + "/secrets"},
       {"/data/maps", dir + "/maps"}};
   for (const auto& [from, to] : paths) {
     ASSERT_NE(yaml.find(from), std::string::npos) << from;
