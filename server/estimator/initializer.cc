@@ -28,12 +28,12 @@ Status InitializerOptions::Validate(const std::string& prefix) const {
   if (!(sigma_velocity_mps > 0)) return err("sigma_velocity_mps", "> 0", sigma_velocity_mps);
   if (!(sigma_gyro_bias > 0)) return err("sigma_gyro_bias", "> 0", sigma_gyro_bias);
   if (!(sigma_accel_bias > 0)) return err("sigma_accel_bias", "> 0", sigma_accel_bias);
-  for (const auto& [name, v] : {std::pair{"sigma_tilt_rad", sigma_tilt_rad},
-                                std::pair{"sigma_yaw_rad", sigma_yaw_rad},
-                                std::pair{"sigma_position_m", sigma_position_m},
-                                std::pair{"sigma_velocity_mps", sigma_velocity_mps},
-                                std::pair{"sigma_gyro_bias", sigma_gyro_bias},
-                                std::pair{"sigma_accel_bias", sigma_accel_bias}})
+  for (const auto& [name, v] :
+       {std::pair{"sigma_tilt_rad", sigma_tilt_rad}, std::pair{"sigma_yaw_rad", sigma_yaw_rad},
+        std::pair{"sigma_position_m", sigma_position_m},
+        std::pair{"sigma_velocity_mps", sigma_velocity_mps},
+        std::pair{"sigma_gyro_bias", sigma_gyro_bias},
+        std::pair{"sigma_accel_bias", sigma_accel_bias}})
     if (!(v <= 1e3)) return err(name, "<= 1000", v);
   return Status::Ok();
 }

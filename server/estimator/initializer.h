@@ -46,7 +46,8 @@ struct InitializerOptions {
   double window_s = 1.0;
   /// Accel standard deviation below which a window is still, m/s^2. (0, 100].
   double still_accel_std = 0.15;
-  /// Gyro standard deviation below which a window is still, rad/s. (0, 100]. The sigmas below are <= 1000.
+  /// Gyro standard deviation below which a window is still, rad/s. (0, 100]. The sigmas below are
+  /// <= 1000.
   double still_gyro_std = 0.05;
   /// Wait for a jerk after the still period (see the file comment).
   bool require_jerk = true;

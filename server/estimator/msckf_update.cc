@@ -11,7 +11,8 @@ Status MsckfOptions::Validate(const std::string& prefix) const {
     return InvalidArgumentError(os.str());
   };
   // Upper bounds: session overrides come from clients (issue 17).
-  if (!(pixel_sigma > 0 && pixel_sigma <= 1000)) return err("pixel_sigma", "in (0, 1000]", pixel_sigma);
+  if (!(pixel_sigma > 0 && pixel_sigma <= 1000))
+    return err("pixel_sigma", "in (0, 1000]", pixel_sigma);
   if (!(pixel_drift_sigma >= 0 && pixel_drift_sigma <= 1000))
     return err("pixel_drift_sigma", "in [0, 1000]", pixel_drift_sigma);
   if (!(chi2_multiplier > 0 && chi2_multiplier <= 1e6))

@@ -19,7 +19,8 @@ Status SlamOptions::Validate(const std::string& prefix) const {
   // an update with their cube.
   if (max_features < 0 || max_features > kMaxSlamFeatures)
     return err("max_features", "in [0, " + std::to_string(kMaxSlamFeatures) + "]", max_features);
-  if (!(pixel_sigma > 0 && pixel_sigma <= 1000)) return err("pixel_sigma", "in (0, 1000]", pixel_sigma);
+  if (!(pixel_sigma > 0 && pixel_sigma <= 1000))
+    return err("pixel_sigma", "in (0, 1000]", pixel_sigma);
   if (!(chi2_multiplier > 0 && chi2_multiplier <= 1e6))
     return err("chi2_multiplier", "in (0, 1e6]", chi2_multiplier);
   if (!(pixel_drift_sigma >= 0 && pixel_drift_sigma <= 1000))

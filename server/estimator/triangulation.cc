@@ -31,12 +31,16 @@ Status TriangulationOptions::Validate(const std::string& prefix) const {
   };
   // Upper bounds: session overrides come from clients (issue 17).
   if (!(min_depth > 0)) return err("min_depth", "> 0", min_depth);
-  if (!(max_depth > min_depth && max_depth <= 1e6)) return err("max_depth", "> min_depth and <= 1e6", max_depth);
-  if (!(max_condition > 1 && max_condition <= 1e12)) return err("max_condition", "in (1, 1e12]", max_condition);
+  if (!(max_depth > min_depth && max_depth <= 1e6))
+    return err("max_depth", "> min_depth and <= 1e6", max_depth);
+  if (!(max_condition > 1 && max_condition <= 1e12))
+    return err("max_condition", "in (1, 1e12]", max_condition);
   if (!(min_parallax_deg >= 0) || !(min_parallax_deg < 90))
     return err("min_parallax_deg", "in [0, 90)", min_parallax_deg);
-  if (max_iterations < 0 || max_iterations > 100) return err("max_iterations", "in [0, 100]", max_iterations);
-  if (!(max_rms_sigma > 0 && max_rms_sigma <= 1e6)) return err("max_rms_sigma", "in (0, 1e6]", max_rms_sigma);
+  if (max_iterations < 0 || max_iterations > 100)
+    return err("max_iterations", "in [0, 100]", max_iterations);
+  if (!(max_rms_sigma > 0 && max_rms_sigma <= 1e6))
+    return err("max_rms_sigma", "in (0, 1e6]", max_rms_sigma);
   return Status::Ok();
 }
 

@@ -90,7 +90,8 @@ int64_t FailureLimiter::refused() const {
 std::string PeerAddress(const std::string& peer) {
   std::string p = peer;
   const size_t scheme = p.find(':');
-  if (scheme != std::string::npos && (p.compare(0, 5, "ipv4:") == 0 || p.compare(0, 5, "ipv6:") == 0))
+  if (scheme != std::string::npos &&
+      (p.compare(0, 5, "ipv4:") == 0 || p.compare(0, 5, "ipv6:") == 0))
     p = p.substr(scheme + 1);
   if (!p.empty() && p.front() == '[') {
     const size_t close = p.find(']');

@@ -209,11 +209,10 @@ Result<CameraCalibration> FromProto(const pb::CameraCalibration& c, const std::s
   if (!std::isfinite(c.cx()) || c.cx() < -c.width() || c.cx() > 2.0 * c.width())
     return InvalidArgumentError(path + ".cx must be in [-width, 2 width] px, got " + Num(c.cx()));
   if (!std::isfinite(c.cy()) || c.cy() < -c.height() || c.cy() > 2.0 * c.height())
-    return InvalidArgumentError(path + ".cy must be in [-height, 2 height] px, got " +
-                                Num(c.cy()));
+    return InvalidArgumentError(path + ".cy must be in [-height, 2 height] px, got " + Num(c.cy()));
   for (int i = 0; i < 4; ++i)
-    NV_RETURN_IF_ERROR(CheckAbsMax(d[i], kMaxAbsDistortion,
-                                   path + ".distortion[" + std::to_string(i) + "]", ""));
+    NV_RETURN_IF_ERROR(
+        CheckAbsMax(d[i], kMaxAbsDistortion, path + ".distortion[" + std::to_string(i) + "]", ""));
   Result<Camera> cam =
       Camera::Create(c.width(), c.height(), c.fx(), c.fy(), c.cx(), c.cy(), model, d);
   if (!cam.ok()) return InvalidArgumentError(path + ": " + cam.status().message());
@@ -285,8 +284,7 @@ Result<InitialStateValue> FromProto(const pb::InitialState& s, const std::string
   NV_RETURN_IF_ERROR(
       CheckVecMax(out.v_world_imu, kMaxAbsVelocityMPerS, path + ".v_world_imu", "m/s"));
   NV_RETURN_IF_ERROR(CheckVecMax(out.bias_gyro, kMaxAbsGyroBias, path + ".gyro_bias", "rad/s"));
-  NV_RETURN_IF_ERROR(
-      CheckVecMax(out.bias_accel, kMaxAbsAccelBias, path + ".accel_bias", "m/s^2"));
+  NV_RETURN_IF_ERROR(CheckVecMax(out.bias_accel, kMaxAbsAccelBias, path + ".accel_bias", "m/s^2"));
   if (s.sigmas_size() != 0 && s.sigmas_size() != 15)
     return InvalidArgumentError(path + ".sigmas must be empty or have 15 values, got " +
                                 std::to_string(s.sigmas_size()));

@@ -182,10 +182,9 @@ Result<cv::Mat> DecodeFrame(const pb::Frame& frame, int expected_width, int expe
                                 SizeText(h->width, h->height) +
                                 ", above limits.max_image_pixels = " + std::to_string(max_pixels));
   if (h->width != expected_width || h->height != expected_height)
-    return InvalidArgumentError(FrameName(frame) + ": the " + enc + " image is " +
-                                SizeText(h->width, h->height) +
-                                ", the session's calibration says " +
-                                SizeText(expected_width, expected_height));
+    return InvalidArgumentError(
+        FrameName(frame) + ": the " + enc + " image is " + SizeText(h->width, h->height) +
+        ", the session's calibration says " + SizeText(expected_width, expected_height));
   if (h->bit_depth != 8)
     return InvalidArgumentError(FrameName(frame) + ": the " + enc + " image has " +
                                 std::to_string(h->bit_depth) +

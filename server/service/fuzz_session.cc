@@ -136,7 +136,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (size == 0) return 0;
   const uint8_t flags = data[0];
   const auto resources = Resources(flags);
-  nerfvins::service::SessionLimits limits = nerfvins::service::SessionLimitsFrom(resources->options);
+  nerfvins::service::SessionLimits limits =
+      nerfvins::service::SessionLimitsFrom(resources->options);
   limits.frame_queue = 2;
   limits.imu_queue = 64;
   limits.response_queue = 8;

@@ -202,8 +202,7 @@ class AuthInterceptor final : public grpc::experimental::Interceptor {
   Status refusal_;
 };
 
-class AuthInterceptorFactory final
-    : public grpc::experimental::ServerInterceptorFactoryInterface {
+class AuthInterceptorFactory final : public grpc::experimental::ServerInterceptorFactoryInterface {
  public:
   AuthInterceptorFactory(std::shared_ptr<const TokenAuthenticator> auth,
                          std::shared_ptr<FailureLimiter> limiter, bool public_health,

@@ -11,6 +11,7 @@
 // cannot start (e.g. the address is in use).
 #include <spdlog/spdlog.h>
 
+#include <unistd.h>
 #include <CLI/CLI.hpp>
 #include <csignal>
 #include <cstdio>
@@ -19,7 +20,6 @@
 #include <fstream>
 #include <iostream>
 #include <thread>
-#include <unistd.h>
 
 #include "server/service/server.h"
 #include "server/service/server_options.h"

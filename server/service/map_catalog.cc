@@ -104,9 +104,9 @@ Result<MapEntry> MapCatalog::Find(const std::string& id) const {
     ids += (ids.empty() ? "" : ", ") + e.id;
   }
   if (!list_ids_in_errors_) return NotFoundError("unknown map '" + shown + "'");
-  return NotFoundError("unknown map '" + shown + "'" +
-                       (ids.empty() ? std::string(" (no maps on this server)")
-                                    : " (maps: " + ids + ")"));
+  return NotFoundError(
+      "unknown map '" + shown + "'" +
+      (ids.empty() ? std::string(" (no maps on this server)") : " (maps: " + ids + ")"));
 }
 
 }  // namespace nerfvins::service

@@ -118,8 +118,9 @@ Result<estimator::EstimatorOptions> ApplyClientOverrides(const estimator::Estima
   int budget = kMaxOverrideNodes;
   try {
     NV_RETURN_IF_ERROR(CheckNode(over, "", 0, policy, origin, &budget));
-    NV_ASSIGN_OR_RETURN(YAML::Node merged, YamlReader::ParseString(
-                                               estimator::EstimatorOptionsToYaml(base), "<preset>"));
+    NV_ASSIGN_OR_RETURN(
+        YAML::Node merged,
+        YamlReader::ParseString(estimator::EstimatorOptionsToYaml(base), "<preset>"));
     MergeInto(merged, over);
     YAML::Emitter e;
     e << merged;

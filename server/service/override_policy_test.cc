@@ -70,7 +70,8 @@ TEST(OverridePolicy, RangesNameTheKeyAndTheRange) {
       {"[1, 2, 3]", "expected a YAML mapping"},
       {"tracker: {num_features: [", "YAML parse error"},
   };
-  for (const Case& c : cases) ExpectInvalid(ApplyClientOverrides(kBase, c.yaml, all, "o"), c.needle);
+  for (const Case& c : cases)
+    ExpectInvalid(ApplyClientOverrides(kBase, c.yaml, all, "o"), c.needle);
 }
 
 TEST(OverridePolicy, HostileDocumentsAreBounded) {
@@ -103,18 +104,44 @@ TEST(OverridePolicy, HostileDocumentsAreBounded) {
 // the options validate) or INVALID_ARGUMENT; nothing throws or crashes.
 TEST(OverridePolicy, RandomDocumentsGiveAStatus) {
   std::mt19937_64 rng(17);
-  const std::vector<std::string> sections = {"tracker", "state",      "propagator", "msckf",
-                                             "slam",    "initializer", "zupt",      "bogus"};
+  const std::vector<std::string> sections = {"tracker", "state",       "propagator", "msckf",
+                                             "slam",    "initializer", "zupt",       "bogus"};
   const std::vector<std::string> keys = {
       "num_features", "grid_cols",     "grid_rows",       "fast_threshold", "max_clones",
       "max_features", "window_s",      "max_iterations",  "pixel_sigma",    "histogram",
       "gravity",      "max_imu_gap_s", "chi2_multiplier", "enabled",        "triangulation",
       "border_px",    "clahe_tiles",   "pyramid_levels",  "window_size",    "xyz"};
-  const std::vector<std::string> values = {
-      "0", "-1", "1", "2147483647", "-2147483648", "2147483648", "9223372036854775807",
-      "-9223372036854775808", "18446744073709551616", "1e308", "-1e308", "1e-308", "4.9e-324",
-      ".nan", ".inf", "-.inf", "true", "~", "''", "\"\\x00\"", "[1, 2]", "{a: 1}", "0x7fffffff",
-      "1e400", "equalize", "clahe", "&x 3", "*x", "!!binary aGk=", "65536", "3.5"};
+  const std::vector<std::string> values = {"0",
+                                           "-1",
+                                           "1",
+                                           "2147483647",
+                                           "-2147483648",
+                                           "2147483648",
+                                           "9223372036854775807",
+                                           "-9223372036854775808",
+                                           "18446744073709551616",
+                                           "1e308",
+                                           "-1e308",
+                                           "1e-308",
+                                           "4.9e-324",
+                                           ".nan",
+                                           ".inf",
+                                           "-.inf",
+                                           "true",
+                                           "~",
+                                           "''",
+                                           "\"\\x00\"",
+                                           "[1, 2]",
+                                           "{a: 1}",
+                                           "0x7fffffff",
+                                           "1e400",
+                                           "equalize",
+                                           "clahe",
+                                           "&x 3",
+                                           "*x",
+                                           "!!binary aGk=",
+                                           "65536",
+                                           "3.5"};
   const std::string junk = "{}[]:,&*!|>'\"%@`#-? \n\t0123456789abcxyz._";
   int ok = 0, invalid = 0;
   for (int iter = 0; iter < 3000; ++iter) {

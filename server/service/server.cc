@@ -122,8 +122,8 @@ Result<std::unique_ptr<LocalizationServer>> LocalizationServer::Start(
   builder.AddChannelArgument(GRPC_ARG_HTTP2_MIN_RECV_PING_INTERVAL_WITHOUT_DATA_MS, 5000);
   {
     std::vector<std::unique_ptr<grpc::experimental::ServerInterceptorFactoryInterface>> icpt;
-    icpt.push_back(MakeAuthInterceptorFactory(auth, limiter, o.auth.public_health,
-                                              o.auth.public_reflection));
+    icpt.push_back(
+        MakeAuthInterceptorFactory(auth, limiter, o.auth.public_health, o.auth.public_reflection));
     builder.experimental().SetInterceptorCreators(std::move(icpt));
   }
   srv->server_ = builder.BuildAndStart();
@@ -152,8 +152,9 @@ Result<std::unique_ptr<LocalizationServer>> LocalizationServer::Start(
         srv->address(), o.insecure ? " (insecure: true)" : " (loopback)",
         tokens ? "the bearer tokens and " : "");
     if (tokens)
-      spdlog::warn("*** bearer tokens are accepted over plaintext: a listener on the path can "
-                   "steal them ***");
+      spdlog::warn(
+          "*** bearer tokens are accepted over plaintext: a listener on the path can "
+          "steal them ***");
   }
   spdlog::info("nerfvins-server {} listening on {} ({}), max {} sessions, {}", NERFVINS_VERSION,
                srv->address(), o.tls.enabled() ? "TLS" : "plaintext, no TLS", o.max_sessions,

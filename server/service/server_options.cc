@@ -85,7 +85,8 @@ bool IsIpv4(const std::string& h) {
     size_t j = h.find('.', i);
     if (j == std::string::npos) j = h.size();
     const std::string part = h.substr(i, j - i);
-    if (part.empty() || part.size() > 3 || part.find_first_not_of("0123456789") != std::string::npos)
+    if (part.empty() || part.size() > 3 ||
+        part.find_first_not_of("0123456789") != std::string::npos)
       return false;
     if (std::stoi(part) > 255) return false;
     ++parts;
@@ -185,11 +186,10 @@ Status ServerOptions::Validate() const {
       return InvalidArgumentError("auth.tokens[" + std::to_string(i) +
                                   "] must be non-empty and contain no whitespace");
     if (static_cast<int>(t.size()) < auth.min_token_length)
-      return InvalidArgumentError("auth.tokens[" + std::to_string(i) + "] has " +
-                                  std::to_string(t.size()) +
-                                  " characters; auth.min_token_length is " +
-                                  std::to_string(auth.min_token_length) +
-                                  " (make one with `openssl rand -hex 32`)");
+      return InvalidArgumentError(
+          "auth.tokens[" + std::to_string(i) + "] has " + std::to_string(t.size()) +
+          " characters; auth.min_token_length is " + std::to_string(auth.min_token_length) +
+          " (make one with `openssl rand -hex 32`)");
   }
   if (auth.max_failures_per_minute < 1 || auth.max_failures_per_minute > 100000)
     return bad("auth.max_failures_per_minute", "must be in [1, 100000]",
@@ -222,8 +222,8 @@ Status ServerOptions::Validate() const {
   for (size_t i = 0; i < client_overrides.allowed_keys.size(); ++i) {
     const std::string& k = client_overrides.allowed_keys[i];
     const std::string key = "client_overrides.allowed_keys[" + std::to_string(i) + "]";
-    if (k.empty() || k.find_first_not_of("abcdefghijklmnopqrstuvwxyz0123456789_.*") !=
-                         std::string::npos)
+    if (k.empty() ||
+        k.find_first_not_of("abcdefghijklmnopqrstuvwxyz0123456789_.*") != std::string::npos)
       return bad(key, "must be a key path like tracker.num_features, tracker.* or *",
                  "'" + k + "'");
     const size_t star = k.find('*');
@@ -387,12 +387,11 @@ Result<std::vector<std::string>> LoadTokens(const AuthOptions& auth) {
                                   std::to_string(line_no) +
                                   ": a token must not contain whitespace");
     if (static_cast<int>(token.size()) < auth.min_token_length)
-      return InvalidArgumentError("auth.token_file: " + auth.token_file + ":" +
-                                  std::to_string(line_no) + ": the token has " +
-                                  std::to_string(token.size()) +
-                                  " characters; auth.min_token_length is " +
-                                  std::to_string(auth.min_token_length) +
-                                  " (make one with `openssl rand -hex 32`)");
+      return InvalidArgumentError(
+          "auth.token_file: " + auth.token_file + ":" + std::to_string(line_no) +
+          ": the token has " + std::to_string(token.size()) +
+          " characters; auth.min_token_length is " + std::to_string(auth.min_token_length) +
+          " (make one with `openssl rand -hex 32`)");
     tokens.push_back(token);
   }
   if (tokens.empty())

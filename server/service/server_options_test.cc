@@ -154,7 +154,8 @@ TEST(ServerOptions, ErrorsNameTheKey) {
   ExpectError("limits: {bogus: 1}", "limits.bogus");
   ExpectError("client_overrides: {allowed_keys: [\"tracker.*.x\"]}",
               "client_overrides.allowed_keys[0]");
-  ExpectError("client_overrides: {allowed_keys: [\"Tracker\"]}", "client_overrides.allowed_keys[0]");
+  ExpectError("client_overrides: {allowed_keys: [\"Tracker\"]}",
+              "client_overrides.allowed_keys[0]");
 }
 
 TEST(ServerOptions, ListenAddresses) {
@@ -182,7 +183,7 @@ TEST(ServerOptions, LoadFileAndTokens) {
   Result<std::vector<std::string>> t = LoadTokens(r->auth);
   ASSERT_TRUE(t.ok()) << t.status().ToString();
   EXPECT_EQ(*t, (std::vector<std::string>{"token-0-abcdefghij", "token-1-abcdefghij",
-                                           "token-2-abcdefghij"}));
+                                          "token-2-abcdefghij"}));
   // A short token in the file is refused, naming the line.
   std::ofstream(dir + "/short.txt") << "# comment\nabc\n";
   AuthOptions a;

@@ -84,8 +84,8 @@ SessionLimits SessionLimitsFrom(const ServerOptions& o) {
   l.response_queue = o.queues.responses;
   l.open_timeout_s = o.limits.open_timeout_s;
   l.idle_timeout_s = o.limits.idle_timeout_s;
-  l.slow_reader =
-      o.limits.slow_reader == "drop_oldest" ? SlowReaderPolicy::kDropOldest : SlowReaderPolicy::kEnd;
+  l.slow_reader = o.limits.slow_reader == "drop_oldest" ? SlowReaderPolicy::kDropOldest
+                                                        : SlowReaderPolicy::kEnd;
   l.slow_reader_timeout_s = o.limits.slow_reader_timeout_s;
   l.max_image_pixels = o.limits.max_image_pixels;
   return l;
@@ -282,9 +282,8 @@ ReadAction Session::OnMessage(pb::ClientMessage&& msg, Clock::time_point receive
           case pb::ClientMessage::kEnd: {
             Event ev;
             ev.kind = Event::kEnd;
-            ev.reason = msg.end().reason().empty()
-                            ? std::string("client ended the session")
-                            : SanitizeText(msg.end().reason(), 200);
+            ev.reason = msg.end().reason().empty() ? std::string("client ended the session")
+                                                   : SanitizeText(msg.end().reason(), 200);
             PushEventLocked(std::move(ev));
             phase_ = Phase::kEnding;
             action = ReadAction::kStop;
@@ -334,10 +333,10 @@ bool Session::CheckTimeouts(Clock::time_point now) {
           " s of the stream's start (limits.open_timeout_s): the stream is closed and its "
           "session slot freed");
     } else if (phase_ == Phase::kOpen && !read_paused_ && since_input > limits_.idle_timeout_s) {
-      timeout = DeadlineExceededError("no message for " + Seconds(since_input) +
-                                      " s (limits.idle_timeout_s = " +
-                                      Seconds(limits_.idle_timeout_s) +
-                                      " s): the idle session is closed");
+      timeout =
+          DeadlineExceededError("no message for " + Seconds(since_input) +
+                                " s (limits.idle_timeout_s = " + Seconds(limits_.idle_timeout_s) +
+                                " s): the idle session is closed");
     }
   }
   if (timeout.ok()) return false;
@@ -417,8 +416,8 @@ bool Session::Emit(pb::ServerMessage&& msg, bool droppable) {
       }
     }
     const auto until =
-        Clock::now() + std::chrono::microseconds(
-                           static_cast<int64_t>(limits_.slow_reader_timeout_s * 1e6));
+        Clock::now() +
+        std::chrono::microseconds(static_cast<int64_t>(limits_.slow_reader_timeout_s * 1e6));
     const bool room = out_cv_.wait_until(lk, until, [&] { return ended_.load() || !full(); });
     if (ended_) return false;
     if (!room) {
@@ -428,10 +427,10 @@ bool Session::Emit(pb::ServerMessage&& msg, bool droppable) {
     }
   }
   if (stalled) {
-    End(ResourceExhaustedError(
-            "the client read no response for " + Seconds(limits_.slow_reader_timeout_s) +
-            " s while " + std::to_string(limits_.response_queue) +
-            " were queued (limits.slow_reader = end): the session is closed"),
+    End(ResourceExhaustedError("the client read no response for " +
+                               Seconds(limits_.slow_reader_timeout_s) + " s while " +
+                               std::to_string(limits_.response_queue) +
+                               " were queued (limits.slow_reader = end): the session is closed"),
         false);
     return false;
   }
@@ -444,8 +443,9 @@ void Session::End(const Status& raw_status, bool drain) {
   if (!ended_.compare_exchange_strong(expected, true)) return;
   // What the client and the log see: capped, escaped, no server paths.
   const Status status =
-      raw_status.ok() ? raw_status
-                      : Status(raw_status.code(), SanitizeText(ScrubPaths(raw_status.message()), 1024));
+      raw_status.ok()
+          ? raw_status
+          : Status(raw_status.code(), SanitizeText(ScrubPaths(raw_status.message()), 1024));
   {
     std::lock_guard<std::mutex> lk(status_mu_);
     final_status_ = status;
@@ -550,12 +550,11 @@ Status Session::DoOpen() {
     if (phase_ == Phase::kOpening) phase_ = Phase::kOpen;
     last_input_ = Clock::now();  // opening (e.g. loading a map) is not idle time
   }
-  log_->info("opened: client '{}', {}x{} camera, preset '{}', {}{}{}",
-             SanitizeText(setup.client_name), calib.camera.width(), calib.camera.height(),
-             SanitizeText(setup.preset),
-             map_id.empty() ? std::string("VIO only") : "map '" + map_id + "'",
-             setup.lossless ? ", lossless" : "",
-             open.has_initial_state() ? ", initial state given" : "");
+  log_->info(
+      "opened: client '{}', {}x{} camera, preset '{}', {}{}{}", SanitizeText(setup.client_name),
+      calib.camera.width(), calib.camera.height(), SanitizeText(setup.preset),
+      map_id.empty() ? std::string("VIO only") : "map '" + map_id + "'",
+      setup.lossless ? ", lossless" : "", open.has_initial_state() ? ", initial state given" : "");
   pb::ServerMessage info_msg;
   pb::SessionInfo* info = info_msg.mutable_session_info();
   info->set_session_id(id_);
@@ -644,8 +643,9 @@ bool Session::ProcessImu(const ImuSample& s) {
     int64_t suppressed = 0;
     if (warn_limiter_.Allow(&suppressed))
       log_->warn("{}{}", st.message(),
-                 suppressed > 0 ? " (" + std::to_string(suppressed) + " similar warnings suppressed)"
-                                : std::string());
+                 suppressed > 0
+                     ? " (" + std::to_string(suppressed) + " similar warnings suppressed)"
+                     : std::string());
   } else if (!st.ok()) {
     End(st, true);
     return false;

@@ -132,9 +132,9 @@ Result<estimator::LocalizerOptions> LoadPreset(const ServerResources& res,
   // No server paths in client messages; the list of presets only where
   // every caller is authenticated (auth on).
   if (!fs::is_regular_file(path, ec))
-    return NotFoundError("unknown estimator preset '" + name + "'" +
-                         (res.tokens.empty() ? std::string()
-                                             : " (presets: " + Join(PresetNames(dir)) + ")"));
+    return NotFoundError(
+        "unknown estimator preset '" + name + "'" +
+        (res.tokens.empty() ? std::string() : " (presets: " + Join(PresetNames(dir)) + ")"));
   Result<estimator::LocalizerOptions> o = estimator::LoadLocalizerOptions(path);
   if (!o.ok()) {
     // A broken preset file is the server's problem, not the client's.
@@ -183,11 +183,11 @@ Result<SessionSetup> ResolveSessionOpen(const ServerResources& res, const pb::Se
       if (it == res.calibrations.end()) {
         std::vector<std::string> names;
         for (const auto& [n, c] : res.calibrations) names.push_back(n);
-        return NotFoundError(
-            "unknown calibration name '" + open.calibration_name() + "'" +
-            (res.tokens.empty() ? std::string()
-                                : " (server calibrations: " +
-                                      (names.empty() ? std::string("none") : Join(names)) + ")"));
+        return NotFoundError("unknown calibration name '" + open.calibration_name() + "'" +
+                             (res.tokens.empty()
+                                  ? std::string()
+                                  : " (server calibrations: " +
+                                        (names.empty() ? std::string("none") : Join(names)) + ")"));
       }
       pc.calibration = it->second.camera;
       pc.imu_noise = it->second.imu;
@@ -210,9 +210,9 @@ Result<SessionSetup> ResolveSessionOpen(const ServerResources& res, const pb::Se
   }
   if (!open.estimator_overrides_yaml().empty()) {
     // The server's policy: allowed keys, then the options' ranges (override_policy.h).
-    NV_ASSIGN_OR_RETURN(pc.estimator,
-                        ApplyClientOverrides(pc.estimator, open.estimator_overrides_yaml(),
-                                             opt.client_overrides, "open.estimator_overrides_yaml"));
+    NV_ASSIGN_OR_RETURN(
+        pc.estimator, ApplyClientOverrides(pc.estimator, open.estimator_overrides_yaml(),
+                                           opt.client_overrides, "open.estimator_overrides_yaml"));
   }
 
   // ---- initial state ------------------------------------------------------------

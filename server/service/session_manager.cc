@@ -77,17 +77,17 @@ Result<std::shared_ptr<Session>> SessionManager::Admit(const std::string& peer_a
     owner.token_hash = std::hash<std::string>()(token);
     const int peer_cap = o.limits.max_sessions_per_peer;
     if (peer_cap > 0 && !owner.peer.empty() && per_peer_[owner.peer] >= peer_cap) {
-      return ResourceExhaustedError("this client address already has " +
-                                    std::to_string(per_peer_[owner.peer]) +
-                                    " sessions (limits.max_sessions_per_peer = " +
-                                    std::to_string(peer_cap) + "); try again later");
+      return ResourceExhaustedError(
+          "this client address already has " + std::to_string(per_peer_[owner.peer]) +
+          " sessions (limits.max_sessions_per_peer = " + std::to_string(peer_cap) +
+          "); try again later");
     }
     const int token_cap = o.limits.max_sessions_per_token;
     if (token_cap > 0 && owner.has_token && per_token_[owner.token_hash] >= token_cap) {
-      return ResourceExhaustedError("this token already has " +
-                                    std::to_string(per_token_[owner.token_hash]) +
-                                    " sessions (limits.max_sessions_per_token = " +
-                                    std::to_string(token_cap) + "); try again later");
+      return ResourceExhaustedError(
+          "this token already has " + std::to_string(per_token_[owner.token_hash]) +
+          " sessions (limits.max_sessions_per_token = " + std::to_string(token_cap) +
+          "); try again later");
     }
     ++total_;
     char id[32];

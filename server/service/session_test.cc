@@ -518,7 +518,8 @@ TEST(Session, PhysicallyImpossibleValuesAreRefused) {
     pb::SessionOpen open = MakeOpen(s);
     open.mutable_calibration()->mutable_camera()->set_fx(1e-300);
     h.Open(open);
-    ExpectEnded(h, StatusCode::kInvalidArgument, "open.calibration.camera.fx must be in [1, 1000000] px");
+    ExpectEnded(h, StatusCode::kInvalidArgument,
+                "open.calibration.camera.fx must be in [1, 1000000] px");
   }
   {
     Harness h;
@@ -527,7 +528,8 @@ TEST(Session, PhysicallyImpossibleValuesAreRefused) {
     ToProto(s.imu[0], m.mutable_imu()->add_samples());
     m.mutable_imu()->mutable_samples(0)->mutable_accel()->set_z(1e300);
     EXPECT_EQ(h.Send(m), ReadAction::kStop);
-    ExpectEnded(h, StatusCode::kInvalidArgument, "imu.samples[0].accel.z must be finite and within");
+    ExpectEnded(h, StatusCode::kInvalidArgument,
+                "imu.samples[0].accel.z must be finite and within");
   }
   {
     ServerOptions o;

@@ -58,9 +58,10 @@ const char* Code(const grpc::Status& s) {
   }
 }
 
-#define EXPECT_CODE(status, code)                                                 \
-  EXPECT_EQ((status).error_code(), grpc::StatusCode::code)                        \
-      << "got " << Code(status) << " (" << (status).error_code() << "): " << (status).error_message()
+#define EXPECT_CODE(status, code)                                \
+  EXPECT_EQ((status).error_code(), grpc::StatusCode::code)       \
+      << "got " << Code(status) << " (" << (status).error_code() \
+      << "): " << (status).error_message()
 
 std::string Dir(const std::string& tag) { return testkit::MakeTempDir("security_" + tag); }
 
@@ -163,8 +164,8 @@ TEST(Security, F3_SilentStreamsLoseTheirSlots) {
                                     "max_sessions: 6\n"));
   ASSERT_TRUE(srv.up()) << srv.Log();
   SideSession side(srv.address());
-  ASSERT_TRUE(WaitFor([&] { return Status(srv.address()).active_sessions() == 1; },
-                      milliseconds(5000)));
+  ASSERT_TRUE(
+      WaitFor([&] { return Status(srv.address()).active_sessions() == 1; }, milliseconds(5000)));
   // Silent streams on one connection, as many as the server takes from us.
   auto channel = Channel(srv.address());
   auto stub = pb::Localization::NewStub(channel);
@@ -188,8 +189,8 @@ TEST(Security, F3_SilentStreamsLoseTheirSlots) {
   std::printf("4 silent streams ended after %.2f s\n", dt);
   EXPECT_LT(dt, 4.0);
   // Their slots are free: a normal session is admitted.
-  ASSERT_TRUE(WaitFor([&] { return Status(srv.address()).active_sessions() == 1; },
-                      milliseconds(3000)));
+  ASSERT_TRUE(
+      WaitFor([&] { return Status(srv.address()).active_sessions() == 1; }, milliseconds(3000)));
   {
     auto stub2 = Stub(srv.address());
     Probe p(stub2.get());
@@ -221,8 +222,9 @@ TEST(Security, F3_HealthSaysNotServingWhileFull) {
     b.Open(MakeOpen(SmallStream()));
     ASSERT_TRUE(a.WaitSessionInfo(milliseconds(10000)));
     ASSERT_TRUE(b.WaitSessionInfo(milliseconds(10000)));
-    EXPECT_TRUE(WaitFor([&] { return check() == grpc::health::v1::HealthCheckResponse::NOT_SERVING; },
-                        milliseconds(3000)));
+    EXPECT_TRUE(
+        WaitFor([&] { return check() == grpc::health::v1::HealthCheckResponse::NOT_SERVING; },
+                milliseconds(3000)));
   }
   EXPECT_TRUE(WaitFor([&] { return check() == grpc::health::v1::HealthCheckResponse::SERVING; },
                       milliseconds(5000)));
@@ -301,9 +303,9 @@ TEST(Security, F4_ANonReaderEndsAndMemoryStaysFlat) {
         [&] {
           if (Status(srv.address()).active_sessions() <= 1 &&
               std::chrono::steady_clock::now() - t0 > std::chrono::milliseconds(500)) {
-            ended_at_ms = static_cast<int>(std::chrono::duration_cast<milliseconds>(
-                                               std::chrono::steady_clock::now() - t0)
-                                               .count());
+            ended_at_ms = static_cast<int>(
+                std::chrono::duration_cast<milliseconds>(std::chrono::steady_clock::now() - t0)
+                    .count());
             return true;
           }
           return done.load();
@@ -364,7 +366,8 @@ TEST(Security, F5_ConfigRefusesWeakTokensAndSilentPlaintext) {
       << out;
   EXPECT_NE(out.find("insecure: true"), std::string::npos) << out;
   // With `insecure: true` it starts, and says loudly that it is plaintext.
-  ServerProcess srv(dir, BaseConfig("insecure: true\nauth: {tokens: [\"0123456789abcdef0123\"]}\n"));
+  ServerProcess srv(dir,
+                    BaseConfig("insecure: true\nauth: {tokens: [\"0123456789abcdef0123\"]}\n"));
   ASSERT_TRUE(srv.up()) << srv.Log();
   EXPECT_TRUE(WaitFor([&] { return srv.Log().find("*** PLAINTEXT") != std::string::npos; },
                       milliseconds(3000)))
@@ -445,8 +448,8 @@ TEST(Security, F6_ClientTextIsCappedEscapedAndLeaksNothing) {
       << "format: nerfvins-map\nversion: 1\nname: room\nrenderer: {name: stub}\n";
   fs::create_directories(dir + "/presets");
   std::ofstream(dir + "/presets/secret_preset.yaml") << "tracker: {num_features: 80}\n";
-  ServerProcess srv(dir, BaseConfig("maps: {dir: " + dir + "/maps}\nestimator: {presets_dir: " +
-                                    dir + "/presets}\n"));
+  ServerProcess srv(dir, BaseConfig("maps: {dir: " + dir +
+                                    "/maps}\nestimator: {presets_dir: " + dir + "/presets}\n"));
   ASSERT_TRUE(srv.up()) << srv.Log();
   SideSession side(srv.address());
   // A 1 MiB map id: NOT_FOUND with a short message.
@@ -483,11 +486,10 @@ TEST(Security, F6_ClientTextIsCappedEscapedAndLeaksNothing) {
     ASSERT_TRUE(p.WaitSessionInfo(milliseconds(10000)));
     p.Finish();
   }
-  EXPECT_TRUE(WaitFor([&] { return srv.Log().find("FORGED") != std::string::npos; },
-                      milliseconds(3000)));
+  EXPECT_TRUE(
+      WaitFor([&] { return srv.Log().find("FORGED") != std::string::npos; }, milliseconds(3000)));
   const std::string log = srv.Log();
-  EXPECT_EQ(log.find("\n[2026-01-01 00:00:00.000] [nerfvins] [critical] FORGED"),
-            std::string::npos)
+  EXPECT_EQ(log.find("\n[2026-01-01 00:00:00.000] [nerfvins] [critical] FORGED"), std::string::npos)
       << "a client forged a log line";
   size_t longest = 0;
   std::istringstream in(log);
@@ -530,9 +532,9 @@ TEST(Security, F7_ImuGapWarningsAreRateLimited) {
 TEST(Security, F7_WrongTokensAreThrottledPerPeer) {
   const std::string dir = Dir("f7t");
   const std::string token = "0123456789abcdef0123456789abcdef";
-  ServerProcess srv(dir, BaseConfig("auth: {tokens: [\"" + token +
-                                        "\"], max_failures_per_minute: 20}\n",
-                                    "auth: {tokens: [\"" + token + "\"]}\n"));
+  ServerProcess srv(dir,
+                    BaseConfig("auth: {tokens: [\"" + token + "\"], max_failures_per_minute: 20}\n",
+                               "auth: {tokens: [\"" + token + "\"]}\n"));
   ASSERT_TRUE(srv.up()) << srv.Log();
   SideSession side(srv.address(), token);
   ASSERT_TRUE(WaitFor([&] { return Status(srv.address(), token).active_sessions() == 1; },
@@ -568,8 +570,10 @@ TEST(Security, F8_ListPluginsAnswersFromACacheBuiltAtStart) {
   const std::string dir = Dir("f8");
   fs::create_directories(dir + "/plugins");
   fs::copy_file(plugin, dir + "/plugins/libnerfvins_descriptor_testgrid.so");
-  ServerProcess srv(dir, "log_level: info\nplugins: {use_env_path: false, use_default_dir: false, "
-                         "search_dirs: [" + dir + "/plugins], default_descriptor: \"\"}\n");
+  ServerProcess srv(dir,
+                    "log_level: info\nplugins: {use_env_path: false, use_default_dir: false, "
+                    "search_dirs: [" +
+                        dir + "/plugins], default_descriptor: \"\"}\n");
   ASSERT_TRUE(srv.up()) << srv.Log();
   auto stub = Stub(srv.address());
   auto list = [&] {
@@ -584,10 +588,10 @@ TEST(Security, F8_ListPluginsAnswersFromACacheBuiltAtStart) {
   EXPECT_EQ(list(), 1) << "ListPlugins scanned (and loaded) the plugins again";
   const auto t0 = std::chrono::steady_clock::now();
   for (int i = 0; i < 200; ++i) list();
-  std::printf("ListPlugins: %.3f ms per call\n",
-              std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0)
-                      .count() /
-                  200);
+  std::printf(
+      "ListPlugins: %.3f ms per call\n",
+      std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count() /
+          200);
 }
 
 // ---- finding 9: --check-config -------------------------------------------------------------
@@ -602,8 +606,7 @@ TEST(Security, F9_CheckConfigLoadsCertificatesAndParsesListen) {
     std::string yaml, needle;
   };
   const std::vector<Case> cases = {
-      {"tls: {cert_file: " + dir + "/not_pem.crt, key_file: " + dir + "/a.key}\n",
-       "tls.cert_file"},
+      {"tls: {cert_file: " + dir + "/not_pem.crt, key_file: " + dir + "/a.key}\n", "tls.cert_file"},
       {"tls: {cert_file: " + dir + "/a.crt, key_file: " + dir + "/b.key}\n",
        "is not the private key of the certificate"},
       {"listen: \":50051\"\n", "listen"},
@@ -754,8 +757,10 @@ TEST(Security, AllProbesTogetherSideSessionLosesNothing) {
   const std::string dir = Dir("all");
   const std::string token = "0123456789abcdef0123456789abcdef";
   ServerProcess srv(dir, BaseConfig("max_sessions: 24\nqueues: {responses: 8}\n"
-                                    "auth: {tokens: [\"" + token + "\"]}\n"
-                                    "limits: {open_timeout_s: 2, slow_reader_timeout_s: 2}\n",
+                                    "auth: {tokens: [\"" +
+                                        token +
+                                        "\"]}\n"
+                                        "limits: {open_timeout_s: 2, slow_reader_timeout_s: 2}\n",
                                     "max_sessions: 24\nauth: {tokens: [\"" + token + "\"]}\n"));
   ASSERT_TRUE(srv.up()) << srv.Log();
   SideSession side(srv.address(), token);

@@ -47,8 +47,8 @@ ServerProcess::ServerProcess(const std::string& dir, const std::string& yaml,
   std::ofstream(cfg) << yaml;
   const std::string port_file = dir + "/port.txt";
   std::filesystem::remove(port_file);
-  std::vector<std::string> args = {"--config", cfg, "--listen", "127.0.0.1:0", "--port-file",
-                                   port_file};
+  std::vector<std::string> args = {"--config",    cfg,           "--listen",
+                                   "127.0.0.1:0", "--port-file", port_file};
   args.insert(args.end(), extra_args.begin(), extra_args.end());
   proc_ = std::make_unique<Subprocess>(ServerExe(), args, dir + "/server.log");
   const bool up = WaitFor(
@@ -187,7 +187,8 @@ std::string SideSession::Finish() {
   if (thread_.joinable()) thread_.join();
   std::string e = error_;
   if (!status_.ok())
-    e += "ended with " + std::to_string(status_.error_code()) + " " + status_.error_message() + "; ";
+    e +=
+        "ended with " + std::to_string(status_.error_code()) + " " + status_.error_message() + "; ";
   if (poses_ != frames_sent_)
     e += std::to_string(poses_) + " poses for " + std::to_string(frames_sent_) + " frames; ";
   if (frames_sent_ == 0) e += "no frame sent; ";
