@@ -243,12 +243,12 @@ TEST_F(LoadtestIntegrationTest, AnImpossibleBoundDoesNotHoldRealTime) {
 TEST_F(LoadtestIntegrationTest, ErrorsAreCountedByCode) {
   server_.server->Shutdown();
   service::ServerOptions o = TestOptions();
-  o.auth.tokens = {"right-token"};
+  o.auth.tokens = {"right-token-0123456789"};
   Result<InProcessServer> s = StartServer(o);
   ASSERT_TRUE(s.ok()) << s.status().ToString();
   server_ = std::move(*s);
   LoadTestOptions lo = Options(3, 0.5);
-  lo.connect.token = "wrong-token";
+  lo.connect.token = "wrong-token-0123456789";
   RealTimeCriteria c;
   Result<RunReport> r = RunLoadTest(lo, *dataset_, c);
   ASSERT_TRUE(r.ok()) << r.status().ToString();

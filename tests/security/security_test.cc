@@ -180,7 +180,8 @@ TEST(Security, F3_SilentStreamsLoseTheirSlots) {
   }
   const auto t0 = std::chrono::steady_clock::now();
   for (auto& p : silent) {
-    const grpc::Status st = p->Finish(milliseconds(8000));
+    p->WaitEnded(milliseconds(8000));  // silent: our side stays open
+    const grpc::Status st = p->Finish(milliseconds(1000));
     EXPECT_CODE(st, DEADLINE_EXCEEDED);
     EXPECT_NE(st.error_message().find("no SessionOpen within 1 s"), std::string::npos)
         << st.error_message();
@@ -269,6 +270,13 @@ grpc::Status NeverRead(const std::string& address, double seconds, int* frames_w
   *frame.mutable_frame() = MakeFrame(s, 0);
   const int64_t t_base = s.imu[7].t_ns - 5'000'000;
   const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+  // A write blocks while the server does not read: the test's own deadline.
+  std::atomic<bool> finished{false};
+  std::thread guard([&] {
+    WaitFor([&] { return finished.load(); },
+            std::chrono::milliseconds(static_cast<int>(seconds * 1000) + 10000));
+    ctx.TryCancel();
+  });
   int n = 0;
   grpc::WriteOptions wo;
   while (std::chrono::steady_clock::now() < end) {
@@ -277,6 +285,8 @@ grpc::Status NeverRead(const std::string& address, double seconds, int* frames_w
     ++n;
   }
   *frames_written = n;
+  finished = true;
+  guard.join();
   ctx.TryCancel();
   // What the server said: read what is left (its status).
   pb::ServerMessage m;
@@ -337,18 +347,28 @@ TEST(Security, F4_DropOldestKeepsMemoryFlat) {
   SideSession side(srv.address());
   const long rss0 = srv.RssKb();
   int written = 0;
-  long rss_mid = 0;
+  // RSS once a second while the client writes as fast as it can and reads
+  // nothing: after a warm-up (allocator arenas, HTTP/2 buffers) it must be flat.
+  std::vector<long> rss;
+  std::atomic<bool> sampling{true};
   std::thread sampler([&] {
-    std::this_thread::sleep_for(milliseconds(2000));
-    rss_mid = srv.RssKb();
+    while (sampling) {
+      std::this_thread::sleep_for(milliseconds(1000));
+      rss.push_back(srv.RssKb());
+    }
   });
-  NeverRead(srv.address(), 5.0, &written);
+  const double seconds = 12.0;
+  NeverRead(srv.address(), seconds, &written);
+  sampling = false;
   sampler.join();
-  const long rss1 = srv.RssKb();
-  std::printf("drop_oldest non-reader: %d frames; RSS %.1f -> %.1f -> %.1f MiB\n", written,
-              rss0 / 1024.0, rss_mid / 1024.0, rss1 / 1024.0);
-  EXPECT_LT(rss1 - rss0, 64 * 1024);
-  EXPECT_LT(rss1 - rss_mid, 16 * 1024) << "memory kept growing";
+  std::string trace;
+  for (long r : rss) trace += std::to_string(r / 1024) + " ";
+  std::printf("drop_oldest non-reader: %d frames in %.0f s; RSS %.1f MiB at start, then (MiB) %s\n",
+              written, seconds, rss0 / 1024.0, trace.c_str());
+  ASSERT_GE(rss.size(), 10u);
+  const long late_growth = rss[rss.size() - 2] - rss[rss.size() / 2 - 1];
+  EXPECT_LT(rss.back() - rss0, 128 * 1024);
+  EXPECT_LT(late_growth, 16 * 1024) << "memory kept growing in the second half: " << trace;
   EXPECT_EQ(side.Finish(), "");
 }
 
@@ -811,7 +831,10 @@ TEST(Security, AllProbesTogetherSideSessionLosesNothing) {
     auto stub = Stub(srv.address());
     std::vector<std::unique_ptr<Probe>> silent;
     for (int i = 0; i < 12; ++i) silent.push_back(std::make_unique<Probe>(stub.get(), token));
-    for (auto& p : silent) expect_refused(p->Finish(milliseconds(10000)));
+    for (auto& p : silent) {
+      p->WaitEnded(milliseconds(10000));
+      expect_refused(p->Finish(milliseconds(1000)));
+    }
   });
   // 4: a non-reader.
   probes.emplace_back([&] {

@@ -31,14 +31,15 @@ bool Legacy() {
 }
 
 std::string BaseConfig(const std::string& extra, const std::string& legacy_extra) {
+  const std::string& more = Legacy() ? legacy_extra : extra;
+  // (A key given twice would be read once: the defaults only where `more` has none.)
   std::string yaml =
-      "max_sessions: 16\n"
-      "shutdown_deadline_s: 3\n"
       "log_level: info\n"
       "plugins: {use_env_path: false, use_default_dir: false, search_dirs: [\"" +
       testkit::PluginDir() + "\"], default_descriptor: \"\"}\n";
-  yaml += Legacy() ? legacy_extra : extra;
-  return yaml;
+  if (more.find("max_sessions:") == std::string::npos) yaml += "max_sessions: 16\n";
+  if (more.find("shutdown_deadline_s:") == std::string::npos) yaml += "shutdown_deadline_s: 3\n";
+  return yaml + more;
 }
 
 ServerProcess::ServerProcess(const std::string& dir, const std::string& yaml,
@@ -231,6 +232,10 @@ grpc::Status Probe::Finish(std::chrono::milliseconds timeout) {
     finished_ = true;
   }
   return status_;
+}
+
+bool Probe::WaitEnded(std::chrono::milliseconds timeout) {
+  return WaitFor([&] { return ended_.load(); }, timeout);
 }
 
 bool Probe::WaitSessionInfo(std::chrono::milliseconds timeout) {

@@ -98,6 +98,8 @@ class Probe {
   /// Waits for the stream's end (closing our side first) and returns its status.
   grpc::Status Finish(std::chrono::milliseconds timeout = std::chrono::milliseconds(20000));
   bool WaitSessionInfo(std::chrono::milliseconds timeout);
+  /// Waits until the server ended the stream (without closing our side).
+  bool WaitEnded(std::chrono::milliseconds timeout);
   bool ended() const { return ended_; }
   int poses() const { return poses_; }
   void Cancel() { ctx_.TryCancel(); }

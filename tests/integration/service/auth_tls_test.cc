@@ -50,7 +50,7 @@ SyntheticStream ShortData() {
 
 TEST(Auth, TokenRequiredAndAccepted) {
   ServerOptions o = TestServerOptions();
-  o.auth.tokens = {"tok-A", "tok-B"};
+  o.auth.tokens = {"token-A-0123456789", "token-B-0123456789"};
   TestServer srv = StartTestServer(o);
   ASSERT_TRUE(srv.server);
   const SyntheticStream data = ShortData();
@@ -69,7 +69,7 @@ TEST(Auth, TokenRequiredAndAccepted) {
   EXPECT_NE(s0.status().message().find("missing"), std::string::npos) << s0.status().message();
 
   ConnectOptions wrong = none;
-  wrong.token = "tok-C";
+  wrong.token = "token-C-0123456789";
   auto cw = Client::Connect(wrong);
   ASSERT_TRUE(cw.ok());
   auto sw = (*cw)->OpenSession(SessionFor(data));
@@ -78,7 +78,7 @@ TEST(Auth, TokenRequiredAndAccepted) {
   EXPECT_NE(sw.status().message().find("invalid bearer token"), std::string::npos);
 
   ConnectOptions good = none;
-  good.token = "tok-B";
+  good.token = "token-B-0123456789";
   auto c1 = Client::Connect(good);
   ASSERT_TRUE(c1.ok());
   Result<client::ServerStatusInfo> st1 = (*c1)->GetStatus();

@@ -100,7 +100,27 @@ TEST(ServerProcess, InvalidConfigsExitAtStartNamingTheKey) {
 
 TEST(ServerProcess, RepositoryConfigsAreValid) {
   const std::string config = nerfvins::testkit::SourceDir() + "/config";
-  std::vector<std::string> files = {"server.yaml", "server_lossless.yaml", "server_auth.yaml"};
+  std::vector<std::string> files = {"server.yaml", "server_lossless.yaml"};
+  // server_auth.yaml reads config/secrets/tokens.txt, which is never
+  // committed: check a copy beside secrets made as a user would make them.
+  {
+    const std::string dir = nerfvins::testkit::MakeTempDir("auth_config");
+    std::string out;
+    ASSERT_EQ(RunCommand(nerfvins::testkit::SourceDir() + "/docker/secrets-init.sh",
+                         {"--dir", dir + "/secrets"}, &out),
+              0)
+        << out;
+    std::ofstream(dir + "/server_auth.yaml") << ReadFileText(config + "/server_auth.yaml");
+    EXPECT_EQ(
+        RunCommand(ServerExe(), {"--config", dir + "/server_auth.yaml", "--check-config"}, &out), 0)
+        << out;
+    // Without the secrets it is refused, naming the key.
+    std::filesystem::remove_all(dir + "/secrets");
+    EXPECT_EQ(
+        RunCommand(ServerExe(), {"--config", dir + "/server_auth.yaml", "--check-config"}, &out), 2)
+        << out;
+    EXPECT_NE(out.find("auth.token_file"), std::string::npos) << out;
+  }
   // server_d455.yaml names the shared calibration by the relative path of a
   // checkout next to ../shared; it is checked only where that path exists.
   const std::string d455 = config + "/../../shared/data/calib/ar_table_d455";

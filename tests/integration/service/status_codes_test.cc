@@ -245,7 +245,26 @@ TEST(StatusCodes, NotFoundUnknownPreset) {
                      open.set_preset("turbo");
                      b.WriteOpen(open);
                    },
-                   {grpc::StatusCode::NOT_FOUND, {"unknown estimator preset 'turbo'", "small"}});
+                   {grpc::StatusCode::NOT_FOUND, {"unknown estimator preset 'turbo'"}});
+}
+
+// Issue 17: the presets on offer are listed to authenticated callers only,
+// and never with the server's paths.
+TEST(StatusCodes, NotFoundUnknownPresetListsPresetsOnlyWithAuth) {
+  const std::string presets = nerfvins::testkit::MakeTempDir("presets_auth");
+  std::ofstream(presets + "/small.yaml") << "tracker: {num_features: 80}\n";
+  ServerOptions o = TestServerOptions();
+  o.estimator.presets_dir = presets;
+  o.auth.tokens = {"0123456789abcdef-token"};
+  RunWithBystander(
+      o,
+      [](RawStream& b, const SyntheticStream& data) {
+        pb::SessionOpen open = MakeOpen(data);
+        open.set_preset("turbo");
+        b.WriteOpen(open);
+      },
+      {grpc::StatusCode::NOT_FOUND, {"unknown estimator preset 'turbo'", "small"}},
+      "0123456789abcdef-token", "0123456789abcdef-token");
 }
 
 TEST(StatusCodes, NotFoundUnknownPlugin) {
@@ -415,19 +434,20 @@ TEST(StatusCodes, ResourceExhaustedSessionCap) {
 
 TEST(StatusCodes, UnauthenticatedWithoutToken) {
   ServerOptions o = TestServerOptions();
-  o.auth.tokens = {"good-token"};
+  o.auth.tokens = {"good-token-0123456789"};
   RunWithBystander(
       o, [](RawStream& b, const SyntheticStream& data) { b.WriteOpen(MakeOpen(data)); },
       {grpc::StatusCode::UNAUTHENTICATED, {"missing 'authorization: Bearer <token>'"}},
-      "good-token");
+      "good-token-0123456789");
 }
 
 TEST(StatusCodes, UnauthenticatedWrongToken) {
   ServerOptions o = TestServerOptions();
-  o.auth.tokens = {"good-token"};
+  o.auth.tokens = {"good-token-0123456789"};
   RunWithBystander(
       o, [](RawStream& b, const SyntheticStream& data) { b.WriteOpen(MakeOpen(data)); },
-      {grpc::StatusCode::UNAUTHENTICATED, {"invalid bearer token"}}, "good-token", "bad-token");
+      {grpc::StatusCode::UNAUTHENTICATED, {"invalid bearer token"}}, "good-token-0123456789",
+      "bad-token-0123456789");
 }
 
 }  // namespace
