@@ -18,7 +18,9 @@ endif()
 # The real Docker deployment (docker/docker-compose.yml with its secure
 # defaults), label slow: tools/scripts/docker_test.sh; skips loudly without a
 # Docker daemon.
-add_test(NAME docker_compose_deployment
-  COMMAND ${PROJECT_SOURCE_DIR}/tools/scripts/docker_test.sh --skip-code 77)
-set_tests_properties(docker_compose_deployment PROPERTIES LABELS "slow;docker" TIMEOUT 7200
-  SKIP_RETURN_CODE 77)
+if(NERFVINS_BUILD_TESTS)
+  add_test(NAME docker_compose_deployment
+    COMMAND ${PROJECT_SOURCE_DIR}/tools/scripts/docker_test.sh --skip-code 77)
+  set_tests_properties(docker_compose_deployment PROPERTIES LABELS "slow;docker" TIMEOUT 7200
+    SKIP_RETURN_CODE 77)
+endif()
