@@ -98,17 +98,23 @@ class LocalizeReactor final : public BidiReactor,
     {
       std::lock_guard<std::mutex> lk(mu_);
       if (finish_called_ || pending_finish_) return;
-      pending_finish_ = ToGrpcStatus(status);
-      drain_ = drain;
       // Without a drain nothing more is written; a write still in flight is
       // one the client is not reading (flow control holds it, and the status
       // could only follow it): cancel the stream rather than wait forever.
+      // (Cancelled before pending_finish_ is set, so no Finish - and no
+      // OnDone, which ends context_ - can happen before TryCancel.)
       cancel = !drain && write_in_flight_ && !done_;
     }
     if (cancel) {
       spdlog::info("session {}: cancelling the stream (a write is stuck: the client reads nothing)",
                    session_->id());
       context_->TryCancel();
+    }
+    {
+      std::lock_guard<std::mutex> lk(mu_);
+      if (finish_called_ || pending_finish_) return;
+      pending_finish_ = ToGrpcStatus(status);
+      drain_ = drain;
     }
     TryProgress();
   }
