@@ -55,7 +55,8 @@ TEST(OptionsTest, ErrorsNameTheKeyPath) {
   EXPECT_NE(type.status().message().find("state.max_clones"), std::string::npos);
   auto range = LoadEstimatorOptionsFromString("slam: {pixel_sigma: -1}\n");
   ASSERT_FALSE(range.ok());
-  EXPECT_NE(range.status().message().find("slam.pixel_sigma must be in (0, 1000]"), std::string::npos)
+  EXPECT_NE(range.status().message().find("slam.pixel_sigma must be in (0, 1000]"),
+            std::string::npos)
       << range.status().message();
   auto mode = LoadEstimatorOptionsFromString("state: {measurement_jacobians: magic}\n");
   ASSERT_FALSE(mode.ok());
