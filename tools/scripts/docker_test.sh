@@ -129,8 +129,10 @@ if [[ $BUILD -eq 1 ]]; then
   fi
   BUILD_S=$(( $(now) - t0 ))
   t0=$(now)
+  # (The same build args as above, so the build stage comes from the cache.)
   if ! DOCKER_BUILDKIT=0 docker build --network host -f docker/Dockerfile --target lb \
-      -t "$LB_IMG" - <"$OUT/context.tar" >"$OUT/build-lb.log" 2>&1; then
+      --build-arg NERFVINS_JOBS="${NERFVINS_JOBS:-}" -t "$LB_IMG" - <"$OUT/context.tar" \
+      >"$OUT/build-lb.log" 2>&1; then
     tail -40 "$OUT/build-lb.log"
     log "FAIL: docker build --target lb"
     exit 1
@@ -166,7 +168,9 @@ client() {  # client NAME ARGS... (nerfvins-client stream ...)
     --entrypoint nerfvins-client "$IMG" stream --dataset /data/results/segment --lossless --quiet "$@" \
     >"$OUT/$name.log" 2>&1
 }
-poses_of() { [[ -f "$OUT/data/$1" ]] && grep -cv '^#' "$OUT/data/$1" || echo 0; }
+poses_of() {
+  if [[ -f "$OUT/data/$1" ]]; then grep -cv '^#' "$OUT/data/$1" || true; else echo 0; fi
+}
 TLS_ARGS=(--tls-roots /var/lib/nerfvins/secrets/ca.crt --tls-server-name localhost
           --token-file /var/lib/nerfvins/secrets/token)
 
