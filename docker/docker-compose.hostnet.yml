@@ -3,7 +3,10 @@
 # container shares the host's network, so each server listens on a port of
 # its own and nginx reaches the replicas on loopback.
 #
-#   docker-compose -f docker/docker-compose.yml -f docker/docker-compose.hostnet.yml [--profile lb] up -d
+#   docker-compose -f <docker-compose.yml without its `ports:`> -f docker/docker-compose.hostnet.yml \
+#     --project-directory docker [--profile lb] up -d
+# (host networking refuses port bindings, and docker-compose 1.29 cannot drop
+# them in an override: tools/scripts/docker_test.sh writes that copy.)
 #
 # Ports on the host: nerfvins-server ${NERFVINS_PORT:-50051}, server-1 50061,
 # server-2 50062, lb ${NERFVINS_LB_PORT:-50052}.

@@ -82,8 +82,26 @@ OUT="$(cd "$OUT" && pwd)"
 log "work folder $OUT"
 T_ALL=$(now)
 
+# docker-compose 1.29 cannot drop `ports:` in an override, and host networking
+# refuses port bindings: the test runs a copy of docker-compose.yml without
+# them, and without `ulimits:` where the hard limit of this machine is lower
+# than the file asks for (a sandboxed dockerd cannot raise it); everything
+# else as committed, plus the host-network override.
+python3 - "$ROOT/docker/docker-compose.yml" "$OUT/docker-compose.noports.yml" <<'PY'
+import sys, yaml
+c = yaml.safe_load(open(sys.argv[1]))
+import resource
+hard = resource.getrlimit(resource.RLIMIT_NOFILE)[1]
+for svc in c["services"].values():
+    svc.pop("ports", None)
+    nofile = svc.get("ulimits", {}).get("nofile", {})
+    if isinstance(nofile, dict) and nofile.get("hard", 0) > hard:
+        print("[docker_test] note: ulimits.nofile %s above this machine's hard limit %d: left out" % (nofile, hard))
+        svc.pop("ulimits")
+yaml.safe_dump(c, open(sys.argv[2], "w"), sort_keys=False)
+PY
 compose() {
-  docker-compose -p "$PROJECT" -f "$ROOT/docker/docker-compose.yml" \
+  docker-compose -p "$PROJECT" --project-directory "$ROOT/docker" -f "$OUT/docker-compose.noports.yml" \
     -f "$ROOT/docker/docker-compose.hostnet.yml" "$@"
 }
 cleanup() {
