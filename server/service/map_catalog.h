@@ -50,18 +50,25 @@ struct MapScan {
 
 class MapCatalog {
  public:
-  explicit MapCatalog(MapOptions options, std::string default_descriptor)
+  /// `list_ids_in_errors`: Find's NOT_FOUND lists the ids on offer (a
+  /// server with auth on: every caller is authenticated). Messages never
+  /// name the maps directory.
+  explicit MapCatalog(MapOptions options, std::string default_descriptor,
+                      bool list_ids_in_errors = false)
       : options_(std::move(options)),
         default_descriptor_(std::move(default_descriptor)),
+        list_ids_in_errors_(list_ids_in_errors),
         checksums_(std::make_unique<map::ModelChecksumCache>()) {}
 
   /// Scans maps.dir (an empty dir option gives no maps). Reads map.yaml only
   /// (no model is hashed).
   MapScan Scan() const;
   /// The map with this id, its model verified against map.yaml's
-  /// model_sha256 (see the file comment). NOT_FOUND naming the id and the maps
-  /// directory (and the ids on offer); DATA_LOSS for a model that does not
-  /// match its checksum; NOT_FOUND for a missing model file.
+  /// model_sha256 (see the file comment). NOT_FOUND naming the id (escaped and
+  /// capped, text.h), and the ids on offer where list_ids_in_errors; an id
+  /// that is not a valid map id (at most 128 characters of [A-Za-z0-9_.-]) is
+  /// NOT_FOUND without a scan. DATA_LOSS for a model that does not match its
+  /// checksum; NOT_FOUND for a missing model file.
   Result<MapEntry> Find(const std::string& id) const;
 
   /// The catalog's checksum cache (how many model files it hashed: tests, logs).
@@ -70,6 +77,7 @@ class MapCatalog {
  private:
   MapOptions options_;
   std::string default_descriptor_;
+  bool list_ids_in_errors_ = false;
   std::unique_ptr<map::ModelChecksumCache> checksums_;  // thread-safe
 };
 
