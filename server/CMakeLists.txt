@@ -1,1 +1,1 @@
-nerfvins_add_subdirs(sensor estimator plugin_host service)
+nerfvins_add_subdirs(sensor estimator plugin_host session service)

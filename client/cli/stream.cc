@@ -14,6 +14,8 @@
 #include <sstream>
 #include <thread>
 
+#include "server/sensor/initial_state.h"
+
 namespace nerfvins::client {
 namespace fs = std::filesystem;
 
@@ -40,16 +42,17 @@ Result<InitialState> PickGroundTruthInitialState(const AslDataset& dataset, doub
                          " has no mav0/state_groundtruth_estimate0/data.csv");
   if (dataset.cam0.empty())
     return NotFoundError("--init gt: " + dataset.root + " has no camera frames");
-  const int64_t t0 = dataset.cam0.front().t_ns + SecToNs(time_offset_s);
-  auto it = std::upper_bound(dataset.groundtruth.begin(), dataset.groundtruth.end(), t0,
-                             [](int64_t t, const GroundTruthState& g) { return t < g.t_ns; });
-  if (it != dataset.groundtruth.begin()) --it;
+  // The state nerfvins-run --init gt starts from (server/sensor/initial_state.h);
+  // no sigmas: the server applies its preset's prior (InitialStateCovariance).
+  NV_ASSIGN_OR_RETURN(const GroundTruthState g,
+                      GroundTruthInitialState(dataset.groundtruth,
+                                              dataset.cam0.front().t_ns + SecToNs(time_offset_s)));
   InitialState s;
-  s.t_ns = it->t_ns;
-  s.T_world_imu = it->T_world_imu;
-  s.v_world_imu = it->v_world_imu;
-  s.bias_gyro = it->bias_gyro;
-  s.bias_accel = it->bias_accel;
+  s.t_ns = g.t_ns;
+  s.T_world_imu = g.T_world_imu;
+  s.v_world_imu = g.v_world_imu;
+  s.bias_gyro = g.bias_gyro;
+  s.bias_accel = g.bias_accel;
   return s;
 }
 

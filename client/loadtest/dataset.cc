@@ -12,6 +12,7 @@
 
 #include "client/loadtest/loadtest.h"
 #include "nerfvins/v1/localization.pb.h"
+#include "server/sensor/initial_state.h"
 #include "server/sensor/io.h"
 #include "server/service/conversions.h"
 
@@ -110,26 +111,22 @@ Result<std::shared_ptr<const LoadTestDataset>> LoadDataset(const DatasetOptions&
     return InvalidArgumentError("--dataset " + options.dir +
                                 ": no cam0 frame inside the IMU time range");
 
-  // --init gt: the ground-truth state at the imu time of the first frame (the
-  // first ground-truth sample at or after it), as `nerfvins-client stream
-  // --init gt` and `nerfvins-run --init gt` choose it.
+  // --init gt: GroundTruthInitialState (server/sensor/initial_state.h) at the
+  // imu time of the first frame sent, the rule of nerfvins-run and
+  // `nerfvins-client stream`; no sigmas: the server applies its preset's prior.
   if (options.init == "gt") {
     if (asl->groundtruth.empty())
       return NotFoundError("--init gt: " + options.dir +
                            " has no mav0/state_groundtruth_estimate0/data.csv (use --init static)");
-    const int64_t t_first = keep.front()->t_ns + offset_ns;
-    auto it = std::lower_bound(asl->groundtruth.begin(), asl->groundtruth.end(), t_first,
-                               [](const GroundTruthState& g, int64_t t) { return g.t_ns < t; });
-    if (it == asl->groundtruth.end())
-      return NotFoundError("--init gt: the ground truth of " + options.dir +
-                           " ends before the first frame (imu time " + std::to_string(t_first) +
-                           " ns)");
+    Result<GroundTruthState> g =
+        GroundTruthInitialState(asl->groundtruth, keep.front()->t_ns + offset_ns);
+    if (!g.ok()) return g.status().WithContext("--init gt: " + options.dir);
     InitialState init;
-    init.t_ns = it->t_ns;
-    init.T_world_imu = it->T_world_imu;
-    init.v_world_imu = it->v_world_imu;
-    init.bias_gyro = it->bias_gyro;
-    init.bias_accel = it->bias_accel;
+    init.t_ns = g->t_ns;
+    init.T_world_imu = g->T_world_imu;
+    init.v_world_imu = g->v_world_imu;
+    init.bias_gyro = g->bias_gyro;
+    init.bias_accel = g->bias_accel;
     ds->initial_state = init;
   }
 

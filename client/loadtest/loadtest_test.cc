@@ -300,11 +300,12 @@ TEST_F(LoadtestDatasetTest, LoadsJpegAndRaw) {
   EXPECT_GT((*jpeg)->frames[0].wire_bytes,
             static_cast<int64_t>((*jpeg)->frames[0].data.data.size()));
   EXPECT_GT((*jpeg)->imu_sample_wire_bytes, 0);
-  // --init gt: the first ground-truth sample (here at every IMU stamp, 2.5 ms
-  // apart) at or after the first frame's imu time.
+  // --init gt: the last ground-truth sample (here at every IMU stamp, 2.5 ms
+  // apart) at or before the first frame's imu time (GroundTruthInitialState,
+  // the rule of nerfvins-run and nerfvins-client stream).
   ASSERT_TRUE((*jpeg)->initial_state.has_value());
-  EXPECT_GE((*jpeg)->initial_state->t_ns, truth.frame_t_ns.front());
-  EXPECT_LT((*jpeg)->initial_state->t_ns, truth.frame_t_ns.front() + 2'500'000);
+  EXPECT_LE((*jpeg)->initial_state->t_ns, truth.frame_t_ns.front());
+  EXPECT_GT((*jpeg)->initial_state->t_ns, truth.frame_t_ns.front() - 2'500'000);
 
   o.encoding = WireEncoding::kRaw;
   o.init = "static";

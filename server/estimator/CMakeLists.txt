@@ -27,14 +27,15 @@ nerfvins_add_bench(frontend_bench_tracker
 # --- estimator (MSCKF library, issue 3) ---
 nerfvins_add_library(estimator
   SOURCES state.cc propagator.cc chi2.cc measurement.cc triangulation.cc feature_update.cc
-    msckf_update.cc slam_features.cc initializer.cc zupt.cc options.cc estimator.cc
-  PUBLIC_DEPS NerfVins::frontend NerfVins::sdk Eigen3::Eigen opencv_core)
+    msckf_update.cc slam_features.cc map_update.cc initializer.cc zupt.cc options.cc estimator.cc
+  PUBLIC_DEPS NerfVins::frontend NerfVins::sensor NerfVins::sdk Eigen3::Eigen opencv_core)
 nerfvins_add_test(estimator_propagator_test SOURCES propagator_test.cc DEPS NerfVins::estimator)
 nerfvins_add_test(estimator_chi2_test SOURCES chi2_test.cc DEPS NerfVins::estimator)
 nerfvins_add_test(estimator_state_test SOURCES state_test.cc DEPS NerfVins::estimator)
 nerfvins_add_test(estimator_measurement_test SOURCES measurement_test.cc DEPS NerfVins::estimator)
 nerfvins_add_test(estimator_feature_update_test SOURCES feature_update_test.cc DEPS NerfVins::estimator)
 nerfvins_add_test(estimator_triangulation_test SOURCES triangulation_test.cc DEPS NerfVins::estimator)
+nerfvins_add_test(estimator_map_update_test SOURCES map_update_test.cc DEPS NerfVins::estimator)
 # Synthetic data (no images) shared by the estimator's tests and benchmarks.
 nerfvins_add_library(estimator_synthetic SOURCES synthetic.cc PUBLIC_DEPS NerfVins::estimator)
 nerfvins_add_test(estimator_options_test SOURCES options_test.cc DEPS NerfVins::estimator)
@@ -65,11 +66,14 @@ nerfvins_add_test(estimator_map_matcher_test SOURCES map/matcher_test.cc DEPS Ne
 nerfvins_add_bench(bench_matcher SOURCES map/bench_matcher.cc DEPS NerfVins::matcher)
 # --- end map matcher ---
 
-# --- map updater ---
-# The NeRF-VINS map update (render beside, match, fuse) and the Localizer
-# (Estimator + optional MapUpdater) that nerfvins-run and the service share.
-nerfvins_add_library(map_updater
-  SOURCES map/map_updater.cc localizer.cc
+# --- localizer ---
+# The NeRF-VINS map worker (render beside, match: map/map_worker.h) and the
+# Localizer (Estimator + MapWorker) that server/session opens for nerfvins-run
+# and the service. The map measurement itself is the estimator's (map_update.h).
+nerfvins_add_library(localizer
+  SOURCES map/map_worker.cc localizer.cc
   PUBLIC_DEPS NerfVins::estimator NerfVins::matcher NerfVins::estimator_interfaces
   PRIVATE_DEPS opencv_imgproc opencv_dnn_superres)
-# --- end map updater ---
+nerfvins_add_test(estimator_localizer_test SOURCES localizer_test.cc
+  DEPS NerfVins::localizer NerfVins::estimator_synthetic)
+# --- end localizer ---

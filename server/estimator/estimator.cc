@@ -10,6 +10,7 @@
 #include "server/estimator/frontend/klt_tracker.h"
 #include "server/estimator/measurement.h"
 #include "server/estimator/propagator.h"
+#include "server/sensor/initial_state.h"
 
 namespace nerfvins::estimator {
 namespace {
@@ -218,25 +219,18 @@ Status Estimator::CheckImageStamp(int64_t t_ns) const {
 }
 
 Result<EstimatorOutput> Estimator::AddImage(int64_t t_ns, const cv::Mat& image) {
+  NV_ASSIGN_OR_RETURN(const ImageReport report, ProcessImage(t_ns, image));
+  return Output(report);
+}
+
+Result<ImageReport> Estimator::ProcessImage(int64_t t_ns, const cv::Mat& image) {
   const Stopwatch t0;
   NV_RETURN_IF_ERROR(CheckImageStamp(t_ns));
-  if (image.empty())
-    return InvalidArgumentError("image at " + std::to_string(t_ns) + " ns is empty");
-  const Camera& cam = calib_.camera;
-  if (image.cols != cam.width() || image.rows != cam.height()) {
-    return InvalidArgumentError("image at " + std::to_string(t_ns) + " ns is " +
-                                std::to_string(image.cols) + "x" + std::to_string(image.rows) +
-                                ", the calibration says " + std::to_string(cam.width()) + "x" +
-                                std::to_string(cam.height()));
-  }
-  if (image.type() != CV_8UC1 && image.type() != CV_8UC3) {
-    return InvalidArgumentError("image at " + std::to_string(t_ns) +
-                                " ns must be CV_8UC1 or CV_8UC3 (RGB), got type " +
-                                std::to_string(image.type()));
-  }
   if (!tracker_) {
     return FailedPreconditionError("estimator has no front end; use AddFeatureObservations");
   }
+  // The image itself (empty, type, size against the camera) is checked once,
+  // by the front end, before it changes anything.
   // Rotation prior for the tracker: the gyro (bias-corrected with the
   // current estimate) integrated from the previous image to this one,
   //   R_cam(k+1)_cam(k) = R_imu_cam^T dR^T R_imu_cam,  dR = R_imu(k)_imu(k+1).
@@ -263,6 +257,16 @@ Result<EstimatorOutput> Estimator::AddImage(int64_t t_ns, const cv::Mat& image) 
   return ProcessFrame(t_ns, tracking, t0, std::move(uv));
 }
 
+EstimatorOutput Estimator::Output(const ImageReport& report) const {
+  EstimatorOutput out;
+  out.features = report.features;
+  out.timings = report.timings;
+  out.zupt = report.zupt;
+  out.message = report.message;
+  FillOutput(report.t_ns, &out);
+  return out;
+}
+
 Result<EstimatorOutput> Estimator::AddFeatureObservations(
     int64_t t_ns, const std::vector<FeatureMeasurement>& obs) {
   const Stopwatch t0;
@@ -283,7 +287,9 @@ Result<EstimatorOutput> Estimator::AddFeatureObservations(
   database_->AddObservations(batch);
   std::unordered_map<FeatureId, Vec2> uv;
   for (const FeatureMeasurement& m : obs) uv[m.id] = m.uv;
-  return ProcessFrame(t_ns, StageTimings(), t0, std::move(uv));
+  NV_ASSIGN_OR_RETURN(const ImageReport report,
+                      ProcessFrame(t_ns, StageTimings(), t0, std::move(uv)));
+  return Output(report);
 }
 
 double Estimator::MedianDisparity(std::unordered_map<FeatureId, Vec2> now) {
@@ -338,17 +344,8 @@ Status Estimator::InitializeFromState(int64_t t_imu_ns, const ImuState& x, const
     }
     init.P = *P;
   } else {
-    const InitializerOptions& o = options_.initializer;
-    Vec15 d;
-    const double tilt = std::max(o.sigma_tilt_rad, 1e-4);
-    d << tilt, tilt, o.sigma_yaw_rad, Vec3::Constant(o.sigma_position_m),
-        Vec3::Constant(o.sigma_velocity_mps), Vec3::Constant(o.sigma_gyro_bias),
-        Vec3::Constant(o.sigma_accel_bias);
     // Roll/pitch/yaw sigmas refer to world axes: P_theta = R^T diag R.
-    Mat15 P0 = d.cwiseProduct(d).asDiagonal();
-    const Mat3 Rt = init.x.R_world_imu.transpose();
-    P0.topLeftCorner<3, 3>() = Rt * P0.topLeftCorner<3, 3>() * Rt.transpose();
-    init.P = P0;
+    init.P = InitialStateCovariance(init.x.R_world_imu, InitialSigmasOf(options_.initializer));
   }
   if (!have_epoch_) {
     state_.epoch_ns = t_imu_ns;
@@ -409,10 +406,11 @@ void Estimator::FillOutput(int64_t t_ns, EstimatorOutput* out) const {
   out->features.clones = static_cast<int>(state_.clones.size());
 }
 
-Result<EstimatorOutput> Estimator::ProcessFrame(int64_t t_cam, const StageTimings& tracking,
-                                                const Stopwatch& t_start,
-                                                std::unordered_map<FeatureId, Vec2> uv) {
-  EstimatorOutput out;
+Result<ImageReport> Estimator::ProcessFrame(int64_t t_cam, const StageTimings& tracking,
+                                            const Stopwatch& t_start,
+                                            std::unordered_map<FeatureId, Vec2> uv) {
+  ImageReport out;
+  out.t_ns = t_cam;
   out.timings = tracking;
   last_image_t_ns_ = t_cam;
   const int num_tracked = static_cast<int>(uv.size());
@@ -430,7 +428,6 @@ Result<EstimatorOutput> Estimator::ProcessFrame(int64_t t_cam, const StageTiming
     if (!init) {
       database_->RemoveObservationsBefore(t_cam);
       out.message = why;
-      FillOutput(t_cam, &out);
       t_start.Record(&StageTimes::total, &out.timings);
       return out;
     }
@@ -447,7 +444,6 @@ Result<EstimatorOutput> Estimator::ProcessFrame(int64_t t_cam, const StageTiming
       // Image before the given initial state: nothing to estimate yet.
       database_->RemoveObservationsBefore(t_cam + 1);
       out.message = "image before the initial state time; skipped";
-      FillOutput(t_cam, &out);
       t_start.Record(&StageTimes::total, &out.timings);
       return out;
     }
@@ -472,7 +468,6 @@ Result<EstimatorOutput> Estimator::ProcessFrame(int64_t t_cam, const StageTiming
     if (!z.ok()) {
       ResetFilter(z.status().message());
       out.message = "filter reset: " + z.status().message();
-      FillOutput(t_cam, &out);
       return out;
     }
     if (*z) {
@@ -481,7 +476,6 @@ Result<EstimatorOutput> Estimator::ProcessFrame(int64_t t_cam, const StageTiming
       tp.Record(&StageTimes::propagation, &out.timings);
       tracking_ = num_tracked < options_.state.min_tracked_features ? TrackingState::kLost
                                                                     : TrackingState::kTracking;
-      FillOutput(t_cam, &out);
       t_start.Record(&StageTimes::total, &out.timings);
       return out;
     }
@@ -491,10 +485,9 @@ Result<EstimatorOutput> Estimator::ProcessFrame(int64_t t_cam, const StageTiming
   tp.Record(&StageTimes::propagation, &out.timings);
   if (!st.ok()) return st;
 
-  auto fail = [&](const Status& s) -> Result<EstimatorOutput> {
+  auto fail = [&](const Status& s) -> Result<ImageReport> {
     ResetFilter(s.message());
     out.message = "filter reset after a numerical failure: " + s.message();
-    FillOutput(t_cam, &out);
     t_start.Record(&StageTimes::total, &out.timings);
     return out;
   };
@@ -588,7 +581,6 @@ Result<EstimatorOutput> Estimator::ProcessFrame(int64_t t_cam, const StageTiming
   out.features.chi2_rejected = mstats.chi2_rejected + sstats.rejected;
   out.features.slam_updated = sstats.updated;
   out.features.slam_initialized = sstats.initialized;
-  FillOutput(t_cam, &out);
   t_start.Record(&StageTimes::total, &out.timings);
   return out;
 }
@@ -625,144 +617,57 @@ std::vector<int64_t> Estimator::CloneStamps() const {
   return t;
 }
 
-Result<MapUpdateReport> Estimator::ApplyMapObservations(int64_t clone_t_ns,
-                                                        const std::vector<MapObservation>& obs) {
+Status Estimator::EnableMapUpdate(const MapUpdateOptions& options) {
+  NV_RETURN_IF_ERROR(options.Validate());
+  map_updater_.emplace(options, calib_.camera);
+  return Status::Ok();
+}
+
+Result<MapUpdateReport> Estimator::ApplyMapObservations(
+    const MapObservations& obs, const std::vector<ActiveFeature>& tracks_at_clone) {
+  if (!map_updater_) {
+    return FailedPreconditionError("map update: not enabled (Estimator::EnableMapUpdate)");
+  }
+  if (!obs.T_world_rendered.matrix().allFinite()) {
+    return InvalidArgumentError("map update: the rendered pose is not finite");
+  }
+  if (obs.rendered_camera.width() <= 0 || obs.rendered_camera.height() <= 0) {
+    return InvalidArgumentError("map update: the rendered camera has no size");
+  }
+  if (!initialized_) return FailedPreconditionError("map update: the estimator is not initialized");
+  if (!state_.clones.count(obs.clone_t_ns)) {
+    return NotFoundError("map update: no clone at " + std::to_string(obs.clone_t_ns) +
+                         " ns in the window");
+  }
+  return ApplyMapMeasurements(obs.clone_t_ns, map_updater_->Model(obs, tracks_at_clone));
+}
+
+Result<MapUpdateReport> Estimator::ApplyMapMeasurements(int64_t clone_t_ns,
+                                                        const MapMeasurements& m) {
   if (!initialized_) return FailedPreconditionError("map update: the estimator is not initialized");
   if (!state_.clones.count(clone_t_ns)) {
     return NotFoundError("map update: no clone at " + std::to_string(clone_t_ns) +
                          " ns in the window");
   }
+  NV_RETURN_IF_ERROR(MapUpdater::Validate(m));
   MapUpdateReport rep;
-  for (size_t i = 0; i < obs.size(); ++i) {
-    const MapObservation& o = obs[i];
-    Mat2 W;
-    if (!o.view.z.allFinite() || !o.view.T_world_cam.matrix().allFinite() ||
-        !WhiteningOf(o.view.cov, &W) || (o.has_live_xy && !o.live_xy.allFinite())) {
-      return InvalidArgumentError(
-          "map observation " + std::to_string(i) +
-          ": non-finite values or a covariance that is not positive definite");
+  if (!m.bearings.empty()) {
+    Status s = MapUpdater::UpdateBearings(&state_, clone_t_ns, m.bearings, *database_, &msckf_,
+                                          &slam_, &pending_fixed_, &rep);
+    if (s.ok()) {
+      rep.bearings_applied = true;
+    } else {
+      rep.message = "filter rejected the map update: " + s.ToString();
     }
   }
-  std::vector<std::pair<FeatureId, FixedPoseObservation>> slam_obs;
-  struct Point {
-    Vec2 live_xy;
-    std::vector<FixedPoseObservation> views;
-  };
-  std::map<int, Point> points;  // by key; negative keys are single observations
-  int next_single = -1;
-  for (const MapObservation& o : obs) {
-    if (o.feature_id != 0 && state_.slam.count(o.feature_id)) {
-      slam_obs.emplace_back(o.feature_id, o.view);
-      continue;
+  if (!m.points.empty()) {
+    Status s = MapUpdater::UpdatePoints(&state_, clone_t_ns, m.points, &msckf_, &rep);
+    if (s.ok()) {
+      rep.points_applied = true;
+    } else {
+      rep.message += std::string(rep.message.empty() ? "" : "; ") +
+                     "filter rejected the 2D-3D update: " + s.ToString();
     }
-    if (o.feature_id != 0 && database_->Get(o.feature_id)) {
-      pending_fixed_[o.feature_id].push_back(o.view);
-      ++rep.attached;
-      continue;
-    }
-    if (!o.has_live_xy) {
-      ++rep.dropped;
-      continue;
-    }
-    const int key = o.point_key > 0 ? o.point_key : next_single--;
-    Point& p = points[key];
-    p.live_xy = o.live_xy;
-    p.views.push_back(o.view);
-  }
-  if (!slam_obs.empty()) {
-    SlamStats s;
-    Status st = slam_.UpdateFixed(&state_, slam_obs, &s);
-    if (!st.ok()) return st;
-    rep.slam_applied = s.fixed_used;
-    rep.rejected += s.rejected;
-  }
-  if (!points.empty()) {
-    std::vector<FeatureSystem> systems;
-    for (const auto& [key, p] : points) {
-      FeatureTrack track;
-      FeatureObservation fo;
-      fo.t_ns = clone_t_ns;
-      fo.xy = p.live_xy;
-      track.observations.push_back(fo);
-      FeatureSystem sys;
-      Vec3 pw;
-      MsckfStats ms;
-      if (msckf_.ProcessTrack(state_, track, p.views, &sys, &pw, &ms)) {
-        systems.push_back(std::move(sys));
-        ++rep.immediate_used;
-      } else {
-        ++rep.rejected;
-      }
-    }
-    if (!systems.empty()) {
-      StackedSystem s = StackSystems(systems);
-      CompressMeasurements(&s.H, &s.r);
-      NV_RETURN_IF_ERROR(state_.EkfUpdateIsotropic(s.vars, s.H, s.r, 1.0));
-    }
-  }
-  return rep;
-}
-
-Result<MapUpdateReport> Estimator::ApplyMapPointObservations(
-    int64_t clone_t_ns, const std::vector<MapPointObservation>& obs) {
-  if (!initialized_) return FailedPreconditionError("map update: the estimator is not initialized");
-  auto it = state_.clones.find(clone_t_ns);
-  if (it == state_.clones.end()) {
-    return NotFoundError("map update: no clone at " + std::to_string(clone_t_ns) +
-                         " ns in the window");
-  }
-  const Clone& c = it->second;
-  const StateVariable* vc = state_.Find(VarType::kClone, clone_t_ns);
-  const StateVariable* ve = state_.Find(VarType::kExtrinsic);
-  MapUpdateReport rep;
-  std::vector<FeatureSystem> systems;
-  for (size_t i = 0; i < obs.size(); ++i) {
-    const MapPointObservation& o = obs[i];
-    if (!o.p_world.allFinite() || !o.cov_p_world.allFinite() || !o.live_xy.allFinite() ||
-        !o.cov_xy.allFinite()) {
-      return InvalidArgumentError("map point observation " + std::to_string(i) + " is not finite");
-    }
-    // Linearized at the current estimate: the map observes the gauge, so
-    // no first-estimate or observability treatment applies.
-    PointInCameraJacobians J;
-    const Vec3 p_c_lin = PointInCamera(c.R_world_imu, c.p_world_imu, state_.R_imu_cam,
-                                       state_.p_imu_cam, o.p_world, &J);
-    Vec2 h;
-    Mat23 dpi;
-    if (!ProjectNormalized(p_c_lin, &h, &dpi, options_.msckf.triangulation.min_depth)) {
-      ++rep.rejected;
-      continue;
-    }
-    const Mat23 Hp = dpi * J.d_pworld;
-    const Mat2 cov = o.cov_xy + Hp * o.cov_p_world * Hp.transpose();
-    Mat2 W;
-    if (!WhiteningOf(cov, &W)) {
-      return InvalidArgumentError("map point observation " + std::to_string(i) +
-                                  ": covariance is not positive definite");
-    }
-    FeatureSystem s;
-    s.vars.push_back(vc);
-    if (ve) s.vars.push_back(ve);
-    s.H_x = MatrixXd::Zero(2, ve ? 12 : 6);
-    s.H_x.block<2, 3>(0, 0) = W * dpi * J.d_theta;
-    s.H_x.block<2, 3>(0, 3) = W * dpi * J.d_p;
-    if (ve) {
-      s.H_x.block<2, 3>(0, 6) = W * dpi * J.d_theta_c;
-      s.H_x.block<2, 3>(0, 9) = W * dpi * J.d_p_c;
-    }
-    s.r = W * (o.live_xy - h);
-    const double d2 = WhitenedMahalanobis(state_, s.vars, s.H_x, s.r);
-    if (!(d2 <= options_.msckf.chi2_multiplier * chi2_.Quantile(2))) {
-      ++rep.rejected;
-      continue;
-    }
-    systems.push_back(std::move(s));
-    ++rep.immediate_used;
-  }
-  if (!systems.empty()) {
-    StackedSystem s = StackSystems(systems);
-    CompressMeasurements(&s.H, &s.r);
-    NV_RETURN_IF_ERROR(state_.EkfUpdateIsotropic(s.vars, s.H, s.r, 1.0));
   }
   return rep;
 }

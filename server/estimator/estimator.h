@@ -1,9 +1,9 @@
 // The visual-inertial estimator: an OpenVINS-class monocular MSCKF
 // (Mourikis & Roumeliotis 2007; Geneva et al. 2020) with FEJ, SLAM features,
 // static / given-state initialization, optional ZUPT, and the map update of
-// NeRF-VINS (Katragadda et al. 2023, sec. III-C): bearings of tracked points
-// from known, not-estimated camera poses (rendered views of a prior map) and
-// 2D-3D constraints to known map points.
+// NeRF-VINS (Katragadda et al. 2023, sec. III-C; map_update.h): bearings of
+// tracked points from known, not-estimated camera poses (rendered views of a
+// prior map) and 2D-3D constraints to known map points.
 //
 // Conventions: state.h (error state; the output covariance is
 // [orientation, position] with R_true = R_est Exp(dtheta), dtheta in imu, and
@@ -25,6 +25,9 @@
 //      SLAM features;
 //   8. marginalize the oldest clone when the window holds more than
 //      state.max_clones (re-anchoring its SLAM features to the newest clone).
+// Map sessions (the Localizer, localizer.h) then apply the map results that
+// arrived (ApplyMapObservations, to the clone they were rendered for) and
+// compose the output once (ProcessImage + Output).
 //
 // Thread-compatible: one caller at a time (the service serializes calls).
 #pragma once
@@ -43,6 +46,7 @@
 #include "server/estimator/feature_update.h"
 #include "server/estimator/frontend/tracker.h"
 #include "server/estimator/initializer.h"
+#include "server/estimator/map_update.h"
 #include "server/estimator/msckf_update.h"
 #include "server/estimator/options.h"
 #include "server/estimator/slam_features.h"
@@ -116,42 +120,14 @@ struct FeatureMeasurement {
   Vec2 uv = Vec2::Zero();  ///< pixel (informational)
 };
 
-/// One bearing of a point of the live image at clone `clone_t_ns`, seen from
-/// a known camera pose T_world_render (a rendered view of the prior map).
-struct MapObservation {
-  /// The track of the live feature (0: none). A live track keeps the view
-  /// until the track is used by the MSCKF update (or applies it at once when
-  /// the feature is a SLAM feature).
-  FeatureId feature_id = 0;
-  /// The feature's normalized coordinate in the live image at the clone. With
-  /// no (or no longer tracked) feature_id, the point is used at once from this
-  /// coordinate and the rendered view(s) of the same point.
-  Vec2 live_xy = Vec2::Zero();
-  bool has_live_xy = false;
-  /// Observations of the same point without a track share this key (> 0) to
-  /// be triangulated together; 0 = a point of its own.
-  int point_key = 0;
-  /// The rendered view: pose, normalized coordinate, and its covariance
-  /// (pixel noise of the match plus the map-alignment uncertainty, paper eq. 9,
-  /// in normalized units^2).
-  FixedPoseObservation view;
-};
-
-/// A known 3D map point observed by the live image at a clone (2D-3D).
-struct MapPointObservation {
-  Vec3 p_world = Vec3::Zero();
-  Mat3 cov_p_world = Mat3::Identity() * 1e-4;  ///< m^2
-  Vec2 live_xy = Vec2::Zero();                 ///< normalized coordinate
-  Mat2 cov_xy = Mat2::Identity() * 1e-6;       ///< normalized units^2
-};
-
-/// What a map update did.
-struct MapUpdateReport {
-  int attached = 0;        ///< views kept for a live track's MSCKF update
-  int slam_applied = 0;    ///< views applied to SLAM features
-  int immediate_used = 0;  ///< points used at once (MSCKF-style, or 2D-3D)
-  int rejected = 0;        ///< failed triangulation or the chi^2 gate
-  int dropped = 0;         ///< no live track and no live coordinate
+/// What processing one image did: everything of EstimatorOutput but the
+/// state (Estimator::Output adds it).
+struct ImageReport {
+  int64_t t_ns = 0;        ///< image stamp (camera clock)
+  FeatureCounts features;  ///< slam and clones: filled by Output
+  StageTimings timings;
+  bool zupt = false;
+  std::string message;
 };
 
 /// Measures wall and thread-CPU time from construction.
@@ -188,15 +164,26 @@ class Estimator {
   Status AddImu(const ImuSample& sample);
 
   /// Processes one image (CV_8UC1 or CV_8UC3 RGB of the calibration's size)
-  /// stamped t_ns (camera clock, strictly increasing). The IMU up to
+  /// stamped t_ns (camera clock, strictly increasing) and returns the
+  /// estimate after it: ProcessImage, then Output. The IMU up to
   /// t_ns + time_offset must have been added (the last sample may be held
   /// for propagator.max_imu_extrapolation_s). Errors for a bad stamp or image
-  /// (INVALID_ARGUMENT, naming both stamps / both sizes) leave the estimator
-  /// as it was; OUT_OF_RANGE when the IMU does not reach the image (the image
-  /// is then consumed by the front end but not used by the filter). A
-  /// numerical failure inside the filter is not an error: the filter resets
-  /// (the output says so in `message` and reports kInitializing).
+  /// (INVALID_ARGUMENT, naming both stamps / both sizes; the image is checked
+  /// by the front end, Tracker::Track) leave the estimator as it was;
+  /// OUT_OF_RANGE when the IMU does not reach the image (the image is then
+  /// consumed by the front end but not used by the filter). A numerical
+  /// failure inside the filter is not an error: the filter resets (the
+  /// output says so in `message` and reports kInitializing).
   Result<EstimatorOutput> AddImage(int64_t t_ns, const cv::Mat& image);
+
+  /// AddImage without the output: for callers that apply further updates to
+  /// this image's state (the map update of the Localizer) and then compose
+  /// the output once with Output(report).
+  Result<ImageReport> ProcessImage(int64_t t_ns, const cv::Mat& image);
+
+  /// The estimate now (the state after every update so far) with the
+  /// per-image report of the last processed image.
+  EstimatorOutput Output(const ImageReport& report) const;
 
   /// Like AddImage with the measurements of an external front end.
   Result<EstimatorOutput> AddFeatureObservations(int64_t t_ns,
@@ -205,32 +192,41 @@ class Estimator {
   /// Starts the filter from a given state at imu time t_imu_ns (e.g. ground
   /// truth); the IMU from t_imu_ns on must be added. P is the 15x15
   /// covariance in the state.h order; without it the initializer's sigmas
-  /// are used (diagonal).
+  /// are used (InitialStateCovariance, server/sensor/initial_state.h: roll,
+  /// pitch and yaw about the world axes).
   Status InitializeFromState(int64_t t_imu_ns, const ImuState& x, const Mat15* P = nullptr);
 
-  /// The map update (see MapObservation) for the live image at clone_t_ns,
-  /// which must still be in the window. NOT_FOUND if it is not.
-  Result<MapUpdateReport> ApplyMapObservations(int64_t clone_t_ns,
-                                               const std::vector<MapObservation>& obs);
-  /// 2D-3D update: r = z - pi(p_cam(clone, p_world)), noise
-  /// cov_xy + J_p cov_p J_p^T; chi^2 gated per point.
-  Result<MapUpdateReport> ApplyMapPointObservations(int64_t clone_t_ns,
-                                                    const std::vector<MapPointObservation>& obs);
+  /// Turns on the map update (map_update.h) with its options (validated).
+  Status EnableMapUpdate(const MapUpdateOptions& options);
+  bool map_update_enabled() const { return map_updater_.has_value(); }
+
+  /// The map update of the live image at clone obs.clone_t_ns: the
+  /// measurement models of map_update.h on the map worker's matches, the
+  /// track association with `tracks_at_clone` (the front end's features in
+  /// that image), then the fusion (ApplyMapMeasurements). Errors:
+  /// FAILED_PRECONDITION before EnableMapUpdate or initialization, NOT_FOUND
+  /// when the clone is not in the window, INVALID_ARGUMENT for a non-finite
+  /// rendered pose or a rendered camera without a size.
+  Result<MapUpdateReport> ApplyMapObservations(const MapObservations& obs,
+                                               const std::vector<ActiveFeature>& tracks_at_clone);
+
+  /// The fusion of modelled map measurements (map_update.h) of the live image
+  /// at clone_t_ns: bearings (SLAM, attached to their track, or at once),
+  /// then 2D-3D constraints. A numerical failure of one part is reported in
+  /// the report's message (that part is not applied). Errors:
+  /// FAILED_PRECONDITION before initialization, NOT_FOUND when the clone is
+  /// not in the window, INVALID_ARGUMENT for non-finite values or a
+  /// covariance that is not positive definite (nothing is applied).
+  Result<MapUpdateReport> ApplyMapMeasurements(int64_t clone_t_ns, const MapMeasurements& m);
 
   /// Mean-only prediction of the IMU pose at imu time t_ns (>= the state
   /// time) from the latest state and the buffered IMU.
   Result<PredictedPose> PredictAt(int64_t t_ns) const;
 
-  /// Overwrites the state part of `out` (pose, velocity, biases, pose
-  /// covariance, time offset, SLAM/clone counts, tracking state) with the
-  /// current filter state, keeping its stamp, timings and other counts. For
-  /// callers that apply updates after AddImage (the map updater in
-  /// synchronous mode) and report the pose that includes them.
-  void RefreshOutput(EstimatorOutput* out) const { FillOutput(out->t_ns, out); }
-
   /// T_world_cam of a clone in the window (e.g. to render the map there).
   Result<SE3d> CloneCameraPose(int64_t clone_t_ns) const;
   std::vector<int64_t> CloneStamps() const;
+  bool HasClone(int64_t clone_t_ns) const { return state_.clones.count(clone_t_ns) > 0; }
 
   TrackingState tracking_state() const { return tracking_; }
   bool initialized() const { return initialized_; }
@@ -249,9 +245,9 @@ class Estimator {
             std::unique_ptr<Tracker> tracker);
 
   Status CheckImageStamp(int64_t t_ns) const;
-  Result<EstimatorOutput> ProcessFrame(int64_t t_ns, const StageTimings& tracking,
-                                       const Stopwatch& t_start,
-                                       std::unordered_map<FeatureId, Vec2> uv);
+  Result<ImageReport> ProcessFrame(int64_t t_ns, const StageTimings& tracking,
+                                   const Stopwatch& t_start,
+                                   std::unordered_map<FeatureId, Vec2> uv);
   Status StartFromInitialState(const InitialState& init);
   Status AugmentClone(int64_t t_cam_ns, const Vec3& omega_imu);
   Status MarginalizeOldestClone(SlamStats* slam_stats);
@@ -278,6 +274,7 @@ class Estimator {
   MsckfUpdater msckf_;
   SlamFeatures slam_;
   ZuptUpdater zupt_;
+  std::optional<MapUpdater> map_updater_;  ///< map sessions (EnableMapUpdate)
   Chi2Table chi2_;
   bool moved_ = false;  ///< for zupt.only_at_beginning
 

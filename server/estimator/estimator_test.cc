@@ -192,17 +192,17 @@ TEST(EstimatorTest, PredictAtFollowsTheImuBetweenImages) {
 
 // Rendered-view bearings of the frame's features from the true camera pose
 // shifted 10 cm along the camera x axis (the NeRF-VINS virtual stereo).
-std::vector<MapObservation> RenderedViews(const SyntheticDataset& d, const SyntheticFrame& f,
-                                          int max_count, bool use_track, std::mt19937_64* rng) {
+std::vector<MapBearing> RenderedViews(const SyntheticDataset& d, const SyntheticFrame& f,
+                                      int max_count, bool use_track, std::mt19937_64* rng) {
   std::normal_distribution<double> n01(0, 1);
   const double sig = 1.0 / d.options.focal_px;
   const SE3d T_wr = f.T_world_imu * d.calibration.T_imu_cam * SE3d::Translation(Vec3(0.1, 0, 0));
-  std::vector<MapObservation> obs;
+  std::vector<MapBearing> obs;
   for (const FeatureMeasurement& m : f.features) {
     if (static_cast<int>(obs.size()) >= max_count) break;
     const Vec3 pr = T_wr.inverse() * d.landmarks.at(m.id);
     if (pr.z() < 0.2) continue;
-    MapObservation mo;
+    MapBearing mo;
     mo.feature_id = use_track ? m.id : 0;
     mo.live_xy = m.xy;
     mo.has_live_xy = true;
@@ -230,8 +230,9 @@ TEST(MapUpdateTest, FixedPoseObservationsBoundTheDrift) {
     MapUpdateReport total;
     auto hook = [&](Estimator* e, const SyntheticFrame& f, size_t j) -> Status {
       if (j % 3 != 0) return Status::Ok();
-      NV_ASSIGN_OR_RETURN(MapUpdateReport r,
-                          e->ApplyMapObservations(f.t_ns, RenderedViews(d, f, 20, true, &rng)));
+      MapMeasurements m;
+      m.bearings = RenderedViews(d, f, 20, true, &rng);
+      NV_ASSIGN_OR_RETURN(MapUpdateReport r, e->ApplyMapMeasurements(f.t_ns, m));
       total.attached += r.attached;
       total.slam_applied += r.slam_applied;
       total.rejected += r.rejected;
@@ -263,18 +264,20 @@ TEST(MapUpdateTest, UntrackedPointsWithRenderedViewsAreUsedAtOnce) {
   auto hook = [&](Estimator* e, const SyntheticFrame& f, size_t j) -> Status {
     if (j % 2 != 0) return Status::Ok();
     // Two rendered views per point (10 cm either side), no track ids.
-    std::vector<MapObservation> obs = RenderedViews(d, f, 15, false, &rng);
+    std::vector<MapBearing> obs = RenderedViews(d, f, 15, false, &rng);
     const SE3d T_wl = f.T_world_imu * d.calibration.T_imu_cam * SE3d::Translation(Vec3(-0.1, 0, 0));
     const size_t n = obs.size();
     for (size_t k = 0; k < n; ++k) {
       obs[k].point_key = static_cast<int>(k) + 1;
-      MapObservation o2 = obs[k];
+      MapBearing o2 = obs[k];
       const Vec3 pr = T_wl.inverse() * d.landmarks.at(f.features[k].id);
       o2.view.T_world_cam = T_wl;
       o2.view.z = Vec2(pr.x() / pr.z(), pr.y() / pr.z());
       obs.push_back(o2);
     }
-    NV_ASSIGN_OR_RETURN(MapUpdateReport r, e->ApplyMapObservations(f.t_ns, obs));
+    MapMeasurements m;
+    m.bearings = obs;
+    NV_ASSIGN_OR_RETURN(MapUpdateReport r, e->ApplyMapMeasurements(f.t_ns, m));
     used += r.immediate_used;
     return Status::Ok();
   };
@@ -293,17 +296,19 @@ TEST(MapUpdateTest, KnownMapPointsBoundTheDrift) {
   int used = 0;
   auto hook = [&](Estimator* e, const SyntheticFrame& f, size_t j) -> Status {
     if (j % 3 != 0) return Status::Ok();
-    std::vector<MapPointObservation> obs;
+    std::vector<MapPoint> obs;
     for (size_t k = 0; k < f.features.size() && obs.size() < 15; ++k) {
-      MapPointObservation o;
+      MapPoint o;
       o.p_world = d.landmarks.at(f.features[k].id) + 0.01 * Vec3(n01(rng), n01(rng), n01(rng));
       o.cov_p_world = Mat3::Identity() * 1e-4;
       o.live_xy = f.features[k].xy;
       o.cov_xy = Mat2::Identity() * std::pow(1.0 / so.focal_px, 2);
       obs.push_back(o);
     }
-    NV_ASSIGN_OR_RETURN(MapUpdateReport r, e->ApplyMapPointObservations(f.t_ns, obs));
-    used += r.immediate_used;
+    MapMeasurements m;
+    m.points = obs;
+    NV_ASSIGN_OR_RETURN(MapUpdateReport r, e->ApplyMapMeasurements(f.t_ns, m));
+    used += r.points_used;
     return Status::Ok();
   };
   auto run = RunOnSynthetic(d, EstimatorOptions(), InitialCovariance(), 3, hook);
@@ -318,7 +323,19 @@ TEST(MapUpdateTest, ErrorsForUnknownClonesAndBadInput) {
   so.duration_s = 2.0;
   const SyntheticDataset d = Synthesize(so);
   auto est = MakeEstimator(d);
-  EXPECT_EQ(est->ApplyMapObservations(0, {}).status().code(), StatusCode::kFailedPrecondition);
+  EXPECT_EQ(est->ApplyMapMeasurements(0, {}).status().code(), StatusCode::kFailedPrecondition);
+  MapObservations raw;
+  raw.rendered_camera = d.calibration.camera;
+  EXPECT_EQ(est->ApplyMapObservations(raw, {}).status().code(), StatusCode::kFailedPrecondition)
+      << "the map update is not enabled";
+  MapUpdateOptions bad_options;
+  bad_options.sigma_px = -1.0;
+  const Status rejected = est->EnableMapUpdate(bad_options);
+  EXPECT_EQ(rejected.code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(rejected.message().find("map.sigma_px"), std::string::npos) << rejected.message();
+  ASSERT_TRUE(est->EnableMapUpdate(MapUpdateOptions()).ok());
+  EXPECT_EQ(est->ApplyMapObservations(raw, {}).status().code(), StatusCode::kFailedPrecondition)
+      << "not initialized";
   ImuState x;
   x.R_world_imu = d.imu_truth[0].T_world_imu.R();
   x.p_world_imu = d.imu_truth[0].T_world_imu.p();
@@ -326,17 +343,32 @@ TEST(MapUpdateTest, ErrorsForUnknownClonesAndBadInput) {
   ASSERT_TRUE(est->InitializeFromState(d.imu[0].t_ns, x).ok());
   for (size_t i = 0; i < 5; ++i) ASSERT_TRUE(est->AddImu(d.imu[i]).ok());
   ASSERT_TRUE(est->AddFeatureObservations(d.frames[0].t_ns, d.frames[0].features).ok());
-  EXPECT_EQ(est->ApplyMapObservations(d.frames[0].t_ns + 1, {}).status().code(),
+  EXPECT_EQ(est->ApplyMapMeasurements(d.frames[0].t_ns + 1, {}).status().code(),
             StatusCode::kNotFound);
-  MapObservation bad;
-  bad.view.cov = -Mat2::Identity();
-  EXPECT_EQ(est->ApplyMapObservations(d.frames[0].t_ns, {bad}).status().code(),
+  raw.clone_t_ns = d.frames[0].t_ns + 1;
+  EXPECT_EQ(est->ApplyMapObservations(raw, {}).status().code(), StatusCode::kNotFound);
+  raw.clone_t_ns = d.frames[0].t_ns;
+  raw.rendered_camera = Camera();
+  EXPECT_EQ(est->ApplyMapObservations(raw, {}).status().code(), StatusCode::kInvalidArgument)
+      << "a rendered camera without a size";
+  MapMeasurements bad;
+  bad.bearings.emplace_back();
+  bad.bearings[0].view.cov = -Mat2::Identity();
+  EXPECT_EQ(est->ApplyMapMeasurements(d.frames[0].t_ns, bad).status().code(),
             StatusCode::kInvalidArgument);
-  MapObservation none;  // no track, no live coordinate
-  auto r = est->ApplyMapObservations(d.frames[0].t_ns, {none});
+  MapMeasurements bad_point;
+  bad_point.points.emplace_back();
+  bad_point.points[0].p_world.x() = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_EQ(est->ApplyMapMeasurements(d.frames[0].t_ns, bad_point).status().code(),
+            StatusCode::kInvalidArgument);
+  MapMeasurements none;  // no track, no live coordinate
+  none.bearings.emplace_back();
+  auto r = est->ApplyMapMeasurements(d.frames[0].t_ns, none);
   ASSERT_TRUE(r.ok());
   EXPECT_EQ(r->dropped, 1);
+  EXPECT_TRUE(r->bearings_applied) << "offered and reached the filter (nothing to use)";
   ASSERT_TRUE(est->CloneCameraPose(d.frames[0].t_ns).ok());
+  EXPECT_TRUE(est->HasClone(d.frames[0].t_ns));
   EXPECT_EQ(est->CloneStamps().size(), 1u);
 }
 

@@ -26,6 +26,17 @@ Status InitializerOptions::Validate(const std::string& prefix) const {
   return Status::Ok();
 }
 
+InitialStateSigmas InitialSigmasOf(const InitializerOptions& o) {
+  InitialStateSigmas s;
+  s.tilt_rad = o.sigma_tilt_rad;
+  s.yaw_rad = o.sigma_yaw_rad;
+  s.position_m = o.sigma_position_m;
+  s.velocity_mps = o.sigma_velocity_mps;
+  s.gyro_bias_radps = o.sigma_gyro_bias;
+  s.accel_bias_mps2 = o.sigma_accel_bias;
+  return s;
+}
+
 Mat3 GravityAlignedRotation(const Vec3& accel_mean) {
   const Vec3 z = accel_mean.normalized();  // world z in imu
   Vec3 x = Vec3::UnitX() - z * z.x();      // imu x projected on the horizontal plane

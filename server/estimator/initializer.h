@@ -37,6 +37,7 @@
 
 #include "nerfvins/sdk/status.h"
 #include "server/estimator/state.h"
+#include "server/sensor/initial_state.h"
 #include "server/sensor/types.h"
 
 namespace nerfvins::estimator {
@@ -62,6 +63,11 @@ struct InitializerOptions {
 
   Status Validate(const std::string& prefix = "initializer") const;
 };
+
+/// The prior sigmas above as the InitialStateCovariance input
+/// (server/sensor/initial_state.h): the covariance of a given initial state
+/// (Estimator::InitializeFromState without one).
+InitialStateSigmas InitialSigmasOf(const InitializerOptions& options);
 
 struct InitialState {
   int64_t t_ns = 0;  ///< imu clock

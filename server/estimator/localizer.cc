@@ -2,11 +2,46 @@
 
 #include <filesystem>
 #include <fstream>
+#include <opencv2/imgproc.hpp>
 #include <sstream>
 
 #include "nerfvins/sdk/yaml_reader.h"
 
 namespace nerfvins::estimator {
+
+Status MapPipelineOptions::Validate(const std::string& p) const {
+  if (!(every_n_frames >= 1)) {
+    return InvalidArgumentError(p + ".every_n_frames must be >= 1, got " +
+                                std::to_string(every_n_frames));
+  }
+  if (descriptor.empty())
+    return InvalidArgumentError(p + ".descriptor must name a descriptor plugin");
+  NV_RETURN_IF_ERROR(worker.Validate(p));
+  return update.Validate(p);
+}
+
+Status LoadMapPipelineOptions(YamlReader* r, MapPipelineOptions* o) {
+  NV_RETURN_IF_ERROR(ReadMapWorkerOptions(r, &o->worker));
+  NV_RETURN_IF_ERROR(r->Get("every_n_frames", &o->every_n_frames));
+  NV_RETURN_IF_ERROR(r->Get("descriptor", &o->descriptor));
+  if (r->Has("descriptor_config")) {
+    const YAML::Node dc = r->Raw("descriptor_config");
+    if (dc.IsScalar()) {
+      o->descriptor_config = dc.as<std::string>();
+    } else if (dc.IsMap()) {
+      YAML::Emitter em;
+      em << dc;
+      o->descriptor_config = em.c_str();
+    } else if (!dc.IsNull()) {
+      return InvalidArgumentError(r->KeyPath("descriptor_config") +
+                                  " must be a mapping or a YAML string");
+    }
+  }
+  NV_RETURN_IF_ERROR(ReadMapUpdateOptions(r, &o->update));
+  NV_RETURN_IF_ERROR(r->Get("synchronous", &o->synchronous));
+  NV_RETURN_IF_ERROR(r->Finish());
+  return o->Validate(r->path());
+}
 
 Status LocalizerOptions::Validate() const {
   NV_RETURN_IF_ERROR(estimator.Validate());
@@ -65,7 +100,7 @@ Result<LocalizerOptions> LoadLocalizerOptionsFromString(const std::string& yaml,
   LocalizerOptions out;
   if (root.IsMap() && root["map"].IsDefined()) {
     YamlReader r(root["map"], "map");
-    Status s = LoadMapUpdaterOptions(&r, &out.map);
+    Status s = LoadMapPipelineOptions(&r, &out.map);
     if (!s.ok()) return s.WithContext(origin);
     root.remove("map");
   }
@@ -99,32 +134,126 @@ Result<std::unique_ptr<Localizer>> Localizer::Create(const LocalizerOptions& opt
 
 Status Localizer::EnableMap(std::unique_ptr<Renderer> renderer,
                             std::unique_ptr<DescriptorExtractor> descriptor,
-                            const Sim3d& T_map_world) {
-  if (map_) return FailedPreconditionError("map updates are already enabled");
-  NV_ASSIGN_OR_RETURN(map_,
-                      MapUpdater::Create(options_.map, std::move(renderer), std::move(descriptor),
-                                         T_map_world, estimator_->calibration()));
+                            const std::optional<Sim3d>& T_map_world) {
+  if (has_map()) return FailedPreconditionError("map updates are already enabled");
+  if (!renderer) return InvalidArgumentError("map: no renderer");
+  if (!descriptor) return InvalidArgumentError("map: no descriptor");
+  NV_RETURN_IF_ERROR(estimator_->EnableMapUpdate(options_.map.update));
+  pending_renderer_ = std::move(renderer);
+  pending_descriptor_ = std::move(descriptor);
+  if (T_map_world) return AlignMap(*T_map_world);
   return Status::Ok();
 }
 
+Status Localizer::AlignMap(const Sim3d& T_map_world) {
+  if (worker_) return FailedPreconditionError("the map is already aligned");
+  if (!pending_renderer_) return FailedPreconditionError("no map is enabled (EnableMap)");
+  NV_ASSIGN_OR_RETURN(worker_, MapWorker::Create(options_.map.worker, std::move(pending_renderer_),
+                                                 std::move(pending_descriptor_), T_map_world,
+                                                 estimator_->calibration(),
+                                                 /*threaded=*/!options_.map.synchronous));
+  return Status::Ok();
+}
+
+std::optional<Sim3d> Localizer::T_map_world() const {
+  if (!worker_) return std::nullopt;
+  return worker_->T_map_world();
+}
+
+MapStats Localizer::map_stats() const {
+  MapStats s = stats_;
+  if (worker_) {
+    const MapWorkerStats w = worker_->stats();
+    s.submitted = w.submitted;
+    s.dropped = w.dropped;
+    s.stale += w.evicted;
+  }
+  return s;
+}
+
+MapJobReport Localizer::Apply(MapJobResult* r) {
+  MapJobReport rep = std::move(r->report);
+  ++stats_.completed;
+  if (!rep.ok) {
+    ++stats_.failed;
+  } else if (rep.skipped) {
+    ++stats_.skipped;
+  } else if (!estimator_->HasClone(rep.clone_t_ns)) {
+    ++stats_.stale;
+    rep.message = "clone left the window before the result arrived";
+  } else {
+    const Stopwatch watch;
+    Result<MapUpdateReport> u =
+        estimator_->ApplyMapObservations(r->observations, r->tracks_at_clone);
+    rep.update_ms = watch.WallMs();
+    if (!u.ok()) {
+      rep.message = "filter rejected the map update: " + u.status().ToString();
+    } else {
+      rep.update = *u;
+      if (!u->message.empty()) rep.message = u->message;
+      if (u->applied()) {
+        rep.applied = true;
+        ++stats_.applied;
+        stats_.matches += rep.matches;
+        stats_.inliers += rep.inliers;
+      }
+    }
+  }
+  return rep;
+}
+
 Result<LocalizerOutput> Localizer::AddImage(int64_t t_ns, const cv::Mat& image) {
+  // The one conversion to grey of this image: the front end and the map job
+  // share it.
+  cv::Mat grey = image;
+  if (image.type() == CV_8UC3 && !image.empty()) {
+    try {
+      cv::cvtColor(image, grey, cv::COLOR_RGB2GRAY);
+    } catch (const cv::Exception& e) {
+      return InternalError("image at " + std::to_string(t_ns) + " ns: " + e.what());
+    }
+  }
+  NV_ASSIGN_OR_RETURN(const ImageReport report, estimator_->ProcessImage(t_ns, grey));
   LocalizerOutput out;
-  NV_ASSIGN_OR_RETURN(out.estimate, estimator_->AddImage(t_ns, image));
-  if (map_) {
-    NV_ASSIGN_OR_RETURN(out.map_jobs, map_->OnFrame(estimator_.get(), t_ns, image));
+  if (worker_) {
+    const bool due = (frame_counter_++ % options_.map.every_n_frames) == 0;
+    // Apply what the worker finished, on the images that submit the next job
+    // (every image when every_n_frames is 1): the map work of the estimator
+    // thread is batched onto one image in every_n_frames and the others run at
+    // the VIO-only cost. A result waits at most every_n_frames - 1 images; its
+    // clone is still in the window unless that exceeds it (then it is stale).
+    if (due) {
+      for (MapJobResult& r : worker_->TakeResults()) out.map_jobs.push_back(Apply(&r));
+      if (estimator_->initialized() && estimator_->tracking_state() == TrackingState::kTracking) {
+        Result<SE3d> T_world_cam = estimator_->CloneCameraPose(t_ns);
+        if (T_world_cam.ok()) {  // not cloned: e.g. a ZUPT image
+          MapJob job;
+          job.clone_t_ns = t_ns;
+          job.T_world_cam = *T_world_cam;
+          // The job outlives this call on the worker thread: it must not share
+          // the caller's buffer (a grey input is that buffer).
+          job.grey = (grey.data == image.data && !options_.map.synchronous) ? grey.clone() : grey;
+          if (Tracker* tr = estimator_->tracker()) job.tracks_at_clone = tr->ActiveFeatures();
+          worker_->Submit(std::move(job));
+          if (options_.map.synchronous) {
+            for (MapJobResult& r : worker_->TakeResults()) out.map_jobs.push_back(Apply(&r));
+          }
+        }
+      }
+    }
     for (const MapJobReport& j : out.map_jobs) {
       if (j.applied) out.map_matches += j.inliers;
     }
-    // Report the pose with the map updates just applied (in synchronous
-    // mode: this image's own).
-    if (out.map_matches > 0) estimator_->RefreshOutput(&out.estimate);
   }
+  out.estimate = estimator_->Output(report);
   return out;
 }
 
 Result<std::vector<MapJobReport>> Localizer::Finish() {
-  if (!map_) return std::vector<MapJobReport>{};
-  return map_->Flush(estimator_.get());
+  std::vector<MapJobReport> reports;
+  if (!worker_) return reports;
+  for (MapJobResult& r : worker_->Drain()) reports.push_back(Apply(&r));
+  return reports;
 }
 
 }  // namespace nerfvins::estimator

@@ -10,7 +10,7 @@ nerfvins_add_library(service_convert
 nerfvins_add_library(service
   SOURCES server_options.cc frame_decoder.cc map_catalog.cc session_pipeline.cc session_factory.cc
     session.cc session_manager.cc auth.cc localization_service.cc server.cc
-  PUBLIC_DEPS NerfVins::service_convert NerfVins::map_updater NerfVins::estimator NerfVins::plugin_host NerfVins::sensor
+  PUBLIC_DEPS NerfVins::service_convert NerfVins::session NerfVins::localizer NerfVins::estimator NerfVins::plugin_host NerfVins::sensor
     NerfVins::sdk NerfVins::proto gRPC::grpc++ spdlog::spdlog opencv_core yaml-cpp
   PRIVATE_DEPS gRPC::grpc++_reflection opencv_imgcodecs opencv_imgproc)
 target_compile_definitions(nerfvins_service PRIVATE NERFVINS_VERSION="${PROJECT_VERSION}")

@@ -8,6 +8,7 @@
 
 #include "nerfvins/sdk/yaml_reader.h"
 #include "server/sensor/io.h"
+#include "server/session/session_opener.h"
 
 namespace nerfvins::service {
 namespace fs = std::filesystem;
@@ -164,12 +165,12 @@ Result<SessionSetup> ResolveSessionOpen(const ServerResources& res, const pb::Se
   setup.send_predicted_poses = opt.allow_predicted_poses && open.send_predicted_poses();
 
   // ---- calibration ------------------------------------------------------------
-  PipelineConfig& pc = setup.pipeline;
+  session::SessionRequest req;
   switch (open.calibration_source_case()) {
     case pb::SessionOpen::kCalibration: {
-      NV_ASSIGN_OR_RETURN(pc.calibration,
+      NV_ASSIGN_OR_RETURN(req.calibration,
                           FromProto(open.calibration().camera(), "open.calibration.camera"));
-      NV_ASSIGN_OR_RETURN(pc.imu_noise,
+      NV_ASSIGN_OR_RETURN(req.imu_noise,
                           FromProto(open.calibration().imu(), "open.calibration.imu"));
       break;
     }
@@ -182,8 +183,8 @@ Result<SessionSetup> ResolveSessionOpen(const ServerResources& res, const pb::Se
             "unknown calibration name '" + open.calibration_name() +
             "' (server calibrations: " + (names.empty() ? std::string("none") : Join(names)) + ")");
       }
-      pc.calibration = it->second.camera;
-      pc.imu_noise = it->second.imu;
+      req.calibration = it->second.camera;
+      req.imu_noise = it->second.imu;
       break;
     }
     default:
@@ -193,79 +194,75 @@ Result<SessionSetup> ResolveSessionOpen(const ServerResources& res, const pb::Se
 
   // ---- estimator options --------------------------------------------------------
   setup.preset = open.preset().empty() ? opt.estimator.default_preset : open.preset();
-  {
-    estimator::LocalizerOptions preset = res.default_options;
-    if (!open.preset().empty()) {
-      NV_ASSIGN_OR_RETURN(preset, LoadPreset(res, open.preset()));
-    }
-    pc.estimator = preset.estimator;
-    pc.map_updater = preset.map;
+  req.options = res.default_options;
+  if (!open.preset().empty()) {
+    NV_ASSIGN_OR_RETURN(req.options, LoadPreset(res, open.preset()));
   }
   if (!open.estimator_overrides_yaml().empty()) {
-    NV_ASSIGN_OR_RETURN(pc.estimator,
-                        MergeEstimatorOverrides(pc.estimator, open.estimator_overrides_yaml(),
-                                                "open.estimator_overrides_yaml"));
+    NV_ASSIGN_OR_RETURN(
+        req.options.estimator,
+        MergeEstimatorOverrides(req.options.estimator, open.estimator_overrides_yaml(),
+                                "open.estimator_overrides_yaml"));
   }
 
   // ---- initial state ------------------------------------------------------------
   if (open.has_initial_state()) {
-    NV_ASSIGN_OR_RETURN(InitialStateValue init,
-                        FromProto(open.initial_state(), "open.initial_state"));
-    pc.initial_state = init;
+    NV_ASSIGN_OR_RETURN(InitialStateValue v, FromProto(open.initial_state(), "open.initial_state"));
+    session::SessionInitialState init;
+    init.t_imu_ns = v.t_ns;
+    init.origin = "open.initial_state";
+    init.x.R_world_imu = v.T_world_imu.R();
+    init.x.p_world_imu = v.T_world_imu.p();
+    init.x.v_world_imu = v.v_world_imu;
+    init.x.bias_gyro = v.bias_gyro;
+    init.x.bias_accel = v.bias_accel;
+    if (v.sigmas.size() == 15) {
+      estimator::Mat15 P = estimator::Mat15::Zero();
+      for (int i = 0; i < 15; ++i) P(i, i) = v.sigmas[i] * v.sigmas[i];
+      init.covariance = P;
+    }
+    req.initial_state = init;
   } else if (open.initial_state_in_map()) {
     return InvalidArgumentError(
         "open.initial_state_in_map is set but open.initial_state is absent");
   }
 
   // ---- map ------------------------------------------------------------------------
-  if (open.map_id().empty()) return setup;
-  if (!open.has_t_map_world() && !open.initial_state_in_map())
-    return InvalidArgumentError(
-        "map session '" + open.map_id() +
-        "' needs open.T_map_world or open.initial_state (in map coordinates) "
-        "with open.initial_state_in_map");
-  if (open.has_t_map_world() && open.initial_state_in_map())
-    return InvalidArgumentError(
-        "open.T_map_world and open.initial_state_in_map exclude each other");
-  auto ctx = std::make_unique<MapSessionContext>();
-  NV_ASSIGN_OR_RETURN(ctx->map, res.maps->Find(open.map_id()));
-  if (open.has_t_map_world()) {
-    NV_ASSIGN_OR_RETURN(ctx->T_map_world, FromProto(open.t_map_world(), "open.T_map_world"));
-  } else {
-    ctx->T_map_world = Sim3d::Identity();  // world := map
+  if (!open.map_id().empty()) {
+    if (!open.has_t_map_world() && !open.initial_state_in_map())
+      return InvalidArgumentError(
+          "map session '" + open.map_id() +
+          "' needs open.T_map_world or open.initial_state (in map coordinates) "
+          "with open.initial_state_in_map");
+    if (open.has_t_map_world() && open.initial_state_in_map())
+      return InvalidArgumentError(
+          "open.T_map_world and open.initial_state_in_map exclude each other");
+    NV_ASSIGN_OR_RETURN(MapEntry entry, res.maps->Find(open.map_id()));
+    if (open.has_t_map_world()) {
+      NV_ASSIGN_OR_RETURN(req.T_map_world, FromProto(open.t_map_world(), "open.T_map_world"));
+    } else {
+      req.T_map_world = Sim3d::Identity();  // world := map
+    }
+    session::MapSource map;
+    map.dir = entry.dir;
+    map.name = entry.id;
+    map.renderer = entry.renderer;      // map.yaml, or maps.overrides.<id>.renderer
+    map.descriptor = entry.descriptor;  // maps.overrides.<id>.descriptor, else the default
+    req.map = map;
+    if (opt.plugins.allow_client_choice) {
+      req.plugins.renderer = open.plugins().renderer_plugin();
+      req.plugins.descriptor = open.plugins().descriptor_plugin();
+    }
+    req.short_plugin_names_only = true;
   }
-  std::string renderer = ctx->map.renderer;
-  std::string descriptor = ctx->map.descriptor;
-  if (opt.plugins.allow_client_choice) {
-    if (!open.plugins().renderer_plugin().empty()) renderer = open.plugins().renderer_plugin();
-    if (!open.plugins().descriptor_plugin().empty())
-      descriptor = open.plugins().descriptor_plugin();
+
+  NV_ASSIGN_OR_RETURN(session::OpenedSession opened, session::OpenSession(req, *res.plugin_host));
+  setup.pipeline.localizer = std::move(opened.localizer);
+  if (opened.plugins) {
+    setup.map_id = open.map_id();
+    setup.renderer_plugin = opened.plugins->renderer;
+    setup.descriptor_plugin = opened.plugins->descriptor;
   }
-  for (const std::string* n : {&renderer, &descriptor}) {
-    if (n->find('/') != std::string::npos)
-      return InvalidArgumentError("plugin names are short names, not paths: '" + *n + "'");
-  }
-  Result<std::unique_ptr<PluginRenderer>> r = res.plugin_host->CreateRenderer(renderer);
-  if (!r.ok()) return r.status().WithContext("map '" + open.map_id() + "'");
-  NV_RETURN_IF_ERROR((*r)->LoadMap(ctx->map.dir).WithContext("map '" + open.map_id() + "'"));
-  if (descriptor.empty())
-    return InvalidArgumentError(
-        "map session '" + open.map_id() +
-        "' has no descriptor plugin (the server sets no default; choose one in "
-        "open.plugins.descriptor_plugin where allowed)");
-  // The preset's descriptor configuration applies to the preset's descriptor.
-  const std::string descriptor_config =
-      descriptor == pc.map_updater.descriptor ? pc.map_updater.descriptor_config : std::string();
-  pc.map_updater.descriptor = descriptor;
-  Result<std::unique_ptr<PluginDescriptorExtractor>> d =
-      res.plugin_host->CreateDescriptor(descriptor, descriptor_config);
-  if (!d.ok()) return d.status().WithContext("map '" + open.map_id() + "'");
-  ctx->renderer = std::move(*r);
-  ctx->descriptor = std::move(*d);
-  setup.map_id = open.map_id();
-  setup.renderer_plugin = renderer;
-  setup.descriptor_plugin = descriptor;
-  pc.map = std::move(ctx);
   return setup;
 }
 

@@ -11,11 +11,18 @@
 //   maps.dir             a directory; with maps, plugins.default_descriptor and
 //                        every maps.overrides plugin are found on the plugin path
 //
-// ResolveSessionOpen maps a SessionOpen onto a SessionSetup. Status codes (the
-// message names the field and the value):
+// ResolveSessionOpen maps a SessionOpen onto a session::SessionRequest and
+// opens it with session::OpenSession (server/session/session_opener.h, the
+// opener nerfvins-run uses too): the plugins of a map session follow its one
+// rule, with the client's open.plugins as the explicit override where
+// plugins.allow_client_choice allows it, the map catalog's entry (map.yaml's
+// renderer, maps.overrides.<id>, plugins.default_descriptor) as the map's
+// choice, and the preset's map.descriptor last. Status codes (the message
+// names the field and the value):
 //   INVALID_ARGUMENT  no calibration, bad calibration / noise / initial state /
 //                     T_map_world, a bad preset name, bad estimator overrides,
-//                     a map session without T_map_world or initial_state_in_map
+//                     a map session without T_map_world or initial_state_in_map,
+//                     a plugin name that is a path
 //   NOT_FOUND         unknown calibration name, preset, map id or plugin
 //   (plugin errors keep the plugin host's code, e.g. INTERNAL for dlopen)
 #pragma once
@@ -67,9 +74,9 @@ Result<estimator::EstimatorOptions> MergeEstimatorOverrides(const estimator::Est
                                                             const std::string& overrides_yaml,
                                                             const std::string& origin);
 
-/// Everything a session needs, resolved from its SessionOpen.
+/// Everything a session needs, resolved from its SessionOpen and opened.
 struct SessionSetup {
-  PipelineConfig pipeline;
+  PipelineConfig pipeline;  ///< the opened Localizer
   std::string map_id;
   std::string renderer_plugin;
   std::string descriptor_plugin;

@@ -6,13 +6,14 @@
 // transport, queues and conversion.
 //
 // Every session runs a nerfvins::estimator::Localizer (server/estimator/
-// localizer.h): the MSCKF estimator, plus for map sessions (a map id in
-// SessionOpen) the NeRF-VINS map updater (render the map beside the camera,
-// match, fuse: DESIGN.md "Estimator" steps 1-4) with the renderer and
-// descriptor plugin instances of the session's MapSessionContext and its
-// alignment T_map_world (Sim(3)). The map updater's render + match worker is
-// the session's second thread (queue of one job, latest wins) unless the
-// preset sets map.synchronous.
+// localizer.h), opened by session::OpenSession (server/session/
+// session_opener.h, from ResolveSessionOpen): the MSCKF estimator, plus for
+// map sessions (a map id in SessionOpen) the NeRF-VINS map update (the map
+// worker renders the map beside the camera and matches; the estimator fuses:
+// DESIGN.md "Estimator" steps 1-4) with the session's renderer and descriptor
+// plugin instances and its alignment T_map_world (Sim(3)). The map worker's
+// render + match is the session's second thread (queue of one job, latest
+// wins) unless the preset sets map.synchronous.
 //
 // Outputs for map sessions carry T_map_imu = T_map_world * T_world_imu
 // (Sim3d * SE3d: the rotation R_map_world R_world_imu, the position
@@ -30,34 +31,17 @@
 #include "nerfvins/sdk/lie.h"
 #include "nerfvins/sdk/status.h"
 #include "server/estimator/estimator.h"
-#include "server/estimator/interfaces/descriptor.h"
-#include "server/estimator/interfaces/renderer.h"
 #include "server/estimator/localizer.h"
 #include "server/estimator/options.h"
 #include "server/sensor/types.h"
 #include "server/service/conversions.h"
-#include "server/service/map_catalog.h"
 
 namespace nerfvins::service {
 
-/// What a map session brings: the map, the alignment and its plugin instances.
-struct MapSessionContext {
-  MapEntry map;
-  Sim3d T_map_world;                   ///< p_map = s R_map_world p_world + p_map_world
-  std::unique_ptr<Renderer> renderer;  ///< map already loaded
-  std::unique_ptr<DescriptorExtractor> descriptor;
-};
-
 struct PipelineConfig {
-  estimator::EstimatorOptions estimator;
-  /// The map update of map sessions (the preset's `map:` section).
-  estimator::MapUpdaterOptions map_updater;
-  CameraCalibration calibration;
-  ImuNoise imu_noise;
-  /// Absent: static initialization from the IMU.
-  std::optional<InitialStateValue> initial_state;
-  /// Absent: a VIO-only session.
-  std::unique_ptr<MapSessionContext> map;
+  /// The session's Localizer (session::OpenSession), initial state applied
+  /// and, for map sessions, its map aligned.
+  std::unique_ptr<estimator::Localizer> localizer;
 };
 
 /// The estimate for one frame.
@@ -74,9 +58,7 @@ struct PipelinePrediction {
 
 class SessionPipeline {
  public:
-  /// Creates the estimator (validating options and calibration), applies the
-  /// initial state and, for map sessions, starts the map updater.
-  /// INVALID_ARGUMENT for bad options / calibration / state.
+  /// Takes the opened Localizer. INVALID_ARGUMENT without one.
   static Result<std::unique_ptr<SessionPipeline>> Create(PipelineConfig config);
 
   /// One IMU sample (stamps strictly increasing, checked by the caller).
@@ -97,7 +79,7 @@ class SessionPipeline {
   const CameraCalibration& calibration() const { return localizer_->estimator().calibration(); }
   const estimator::EstimatorOptions& options() const { return localizer_->estimator().options(); }
   /// Map update counters (zeros for VIO sessions).
-  estimator::MapUpdaterStats map_stats() const;
+  estimator::MapStats map_stats() const { return localizer_->map_stats(); }
 
  private:
   SessionPipeline(std::unique_ptr<estimator::Localizer> loc, std::optional<Sim3d> T_map_world)

@@ -240,14 +240,15 @@ double JsonNum(const json& j, std::initializer_list<const char*> path, double fa
 std::string DescribeMapPreset(const std::string& path) {
   Result<estimator::LocalizerOptions> o = estimator::LoadLocalizerOptions(path);
   if (!o.ok()) return "preset " + path + " unreadable: " + o.status().ToString();
-  const estimator::MapUpdaterOptions& m = o->map;
+  const estimator::MapPipelineOptions& m = o->map;
   std::ostringstream os;
-  os << "render at " << Fixed(m.render_scale, 3) << " of the live resolution, upsampler "
-     << m.upsampler << ", descriptor " << m.descriptor << ", a map update every "
+  os << "render at " << Fixed(m.worker.render_scale, 3) << " of the live resolution, upsampler "
+     << m.worker.upsampler << ", descriptor " << m.descriptor << ", a map update every "
      << (m.every_n_frames == 1 ? std::string("frame")
                                : std::to_string(m.every_n_frames) + " frames")
-     << ", mode " << estimator::MapUpdateModeName(m.mode) << ", baseline " << Fixed(m.baseline_m, 2)
-     << " m, " << (m.synchronous ? "synchronous" : "worker thread");
+     << ", mode " << estimator::MapUpdateModeName(m.update.mode) << ", baseline "
+     << Fixed(m.worker.baseline_m, 2) << " m, "
+     << (m.synchronous ? "synchronous" : "worker thread");
   return os.str();
 }
 

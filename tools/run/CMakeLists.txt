@@ -1,8 +1,9 @@
 # tools/run: the estimator offline over an ASL dataset (nerfvins-run).
 nerfvins_add_library(run
   SOURCES run.cc
-  PUBLIC_DEPS NerfVins::map_updater NerfVins::estimator NerfVins::sensor NerfVins::sdk
-  PRIVATE_DEPS NerfVins::plugin_host NerfVins::map nlohmann_json::nlohmann_json opencv_imgcodecs)
+  PUBLIC_DEPS NerfVins::localizer NerfVins::estimator NerfVins::sensor NerfVins::sdk
+  PRIVATE_DEPS NerfVins::session NerfVins::plugin_host NerfVins::map nlohmann_json::nlohmann_json
+    opencv_imgcodecs)
 nerfvins_add_executable(nerfvins-run SOURCES main.cc DEPS NerfVins::run CLI11::CLI11)
 nerfvins_add_test(run_test SOURCES run_test.cc DEPS NerfVins::run LABELS integration TIMEOUT 600)
 

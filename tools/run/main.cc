@@ -45,7 +45,8 @@ int main(int argc, char** argv) {
   app.add_option(
       "--descriptor", options.descriptor,
       "descriptor plugin: orb, akaze, brisk, kaze, sift, xfeat or a .so path (default: the "
-      "preset's map.descriptor, else orb)");
+      "preset's map.descriptor, else orb; the preset's map.descriptor_config applies to that "
+      "descriptor only)");
   app.add_option("--plugin-dir", options.plugin_dirs,
                  "extra plugin directory, searched first (repeatable)");
   app.add_option("--map-alignment", options.map_alignment,

@@ -12,7 +12,9 @@
 #include <sstream>
 
 #include "server/plugin_host/plugin_host.h"
+#include "server/sensor/initial_state.h"
 #include "server/sensor/io.h"
+#include "server/session/session_opener.h"
 #include "tools/map/map_yaml.h"
 
 namespace nerfvins::run {
@@ -196,47 +198,24 @@ Result<Sim3d> ParseMapAlignment(const std::string& text) {
 
 namespace {
 
-/// The plugins of a map run, created and with the map loaded.
-struct MapPlugins {
-  std::unique_ptr<Renderer> renderer;
-  std::unique_ptr<DescriptorExtractor> descriptor;
-  std::string renderer_name, descriptor_name;
-};
-
-Result<MapPlugins> LoadMapPlugins(const RunOptions& options,
-                                  const estimator::MapUpdaterOptions& map) {
-  const fs::path map_yaml = fs::path(options.map_dir) / "map.yaml";
+/// The map folder as a session sees it: the one place nerfvins-run reads
+/// map.yaml (renderer.name; map.yaml names no descriptor).
+Result<session::MapSource> MapSourceOfFolder(const std::string& map_dir) {
+  const fs::path map_yaml = fs::path(map_dir) / "map.yaml";
   NV_ASSIGN_OR_RETURN(nerfvins::map::MapYaml meta, nerfvins::map::ReadMapYaml(map_yaml.string()));
-  PluginHostOptions host_options;
-  host_options.search_dirs = options.plugin_dirs;
-  NV_ASSIGN_OR_RETURN(PluginHost host, PluginHost::Create(host_options));
-  MapPlugins out;
-  out.renderer_name = options.renderer.empty() ? meta.renderer_name : options.renderer;
-  std::string renderer_config;
-  if (!options.renderer_config_path.empty()) {
-    std::ifstream f(options.renderer_config_path);
-    if (!f)
-      return NotFoundError("--renderer-config: cannot open '" + options.renderer_config_path + "'");
-    std::stringstream ss;
-    ss << f.rdbuf();
-    renderer_config = ss.str();
-  }
-  Result<std::unique_ptr<PluginRenderer>> r =
-      host.CreateRenderer(out.renderer_name, renderer_config);
-  if (!r.ok())
-    return r.status().WithContext("map " + options.map_dir + ": renderer '" + out.renderer_name +
-                                  "'");
-  Status loaded = (*r)->LoadMap(options.map_dir);
-  if (!loaded.ok())
-    return loaded.WithContext("map " + options.map_dir + ": renderer '" + out.renderer_name +
-                              "' load_map");
-  out.renderer = std::move(*r);
-  out.descriptor_name = map.descriptor;
-  Result<std::unique_ptr<PluginDescriptorExtractor>> d =
-      host.CreateDescriptor(map.descriptor, map.descriptor_config);
-  if (!d.ok()) return d.status().WithContext("map descriptor '" + map.descriptor + "'");
-  out.descriptor = std::move(*d);
-  return out;
+  session::MapSource src;
+  src.dir = map_dir;
+  src.name = map_dir;
+  src.renderer = meta.renderer_name;
+  return src;
+}
+
+Result<std::string> ReadTextFile(const std::string& path, const std::string& flag) {
+  std::ifstream f(path);
+  if (!f) return NotFoundError(flag + ": cannot open '" + path + "'");
+  std::stringstream ss;
+  ss << f.rdbuf();
+  return ss.str();
 }
 
 }  // namespace
@@ -261,40 +240,11 @@ Result<RunSummary> RunEstimator(const RunOptions& options, std::ostream& log) {
     NV_ASSIGN_OR_RETURN(lopts, estimator::LoadLocalizerOptions(options.config_path));
   }
   if (options.map_synchronous >= 0) lopts.map.synchronous = options.map_synchronous == 1;
-  if (!options.descriptor.empty()) lopts.map.descriptor = options.descriptor;
   const EstimatorOptions& eopts = lopts.estimator;
-  NV_ASSIGN_OR_RETURN(std::unique_ptr<Localizer> loc, Localizer::Create(lopts, calib, noise));
-  Estimator* est = &loc->estimator();
-
-  // Map plugins and the alignment.
-  std::optional<MapPlugins> plugins;
-  std::string alignment = options.map_alignment;
-  std::optional<Sim3d> T_map_world;
-  if (!options.map_dir.empty()) {
-    NV_ASSIGN_OR_RETURN(MapPlugins p, LoadMapPlugins(options, lopts.map));
-    plugins = std::move(p);
-    if (alignment == "auto")
-      alignment = options.init == InitMode::kGroundTruth ? "identity" : "gt-first";
-    if (alignment == "identity") {
-      T_map_world = Sim3d::Identity();
-    } else if (alignment == "gt-first") {
-      if (data.groundtruth.empty()) {
-        return InvalidArgumentError(options.dataset_dir +
-                                    ": --map-alignment gt-first needs ground truth");
-      }
-    } else {
-      NV_ASSIGN_OR_RETURN(Sim3d T, ParseMapAlignment(alignment));
-      T_map_world = T;
-    }
-    log << "map " << options.map_dir << ": renderer " << plugins->renderer_name << ", descriptor "
-        << plugins->descriptor_name << ", alignment " << alignment << ", "
-        << (lopts.map.synchronous ? "synchronous" : "worker thread") << "\n";
-  }
-  auto enable_map = [&](const Sim3d& T) -> Status {
-    Status s = loc->EnableMap(std::move(plugins->renderer), std::move(plugins->descriptor), T);
-    return s;
-  };
-  if (plugins && T_map_world) NV_RETURN_IF_ERROR(enable_map(*T_map_world));
+  session::SessionRequest request;
+  request.options = lopts;
+  request.calibration = calib;
+  request.imu_noise = noise;
 
   const int64_t td_ns = static_cast<int64_t>(std::llround(calib.time_offset_s * 1e9));
   const int64_t t_first_cam = data.cam0.front().t_ns;
@@ -316,38 +266,30 @@ Result<RunSummary> RunEstimator(const RunOptions& options, std::ostream& log) {
       return InvalidArgumentError(options.dataset_dir +
                                   ": --init gt needs mav0/state_groundtruth_estimate0/data.csv");
     }
-    // The last ground-truth state at or before the first image's imu time
-    // (the state is propagated from there to the image), else the first one
-    // after it (earlier images are then skipped).
-    const int64_t t0 = data.cam0[first_img].t_ns + td_ns;
-    auto it = std::upper_bound(data.groundtruth.begin(), data.groundtruth.end(), t0,
-                               [](int64_t t, const GroundTruthState& g) { return t < g.t_ns; });
-    if (it != data.groundtruth.begin()) --it;
-    const GroundTruthState& g = *it;
+    // The state is propagated from there to the first image.
+    NV_ASSIGN_OR_RETURN(
+        const GroundTruthState g,
+        GroundTruthInitialState(data.groundtruth, data.cam0[first_img].t_ns + td_ns));
     while (imu_i + 1 < data.imu.size() && data.imu[imu_i + 1].t_ns <= g.t_ns) ++imu_i;
     if (data.imu[imu_i].t_ns > g.t_ns) {
       return InvalidArgumentError(options.dataset_dir +
                                   ": the IMU starts after the ground truth state");
     }
-    estimator::ImuState x;
-    x.R_world_imu = g.T_world_imu.R();
-    x.p_world_imu = g.T_world_imu.p() + options.init_position_offset_m;
-    x.v_world_imu = g.v_world_imu;
-    x.bias_gyro = options.init_zero_bias ? Vec3::Zero() : g.bias_gyro;
-    x.bias_accel = options.init_zero_bias ? Vec3::Zero() : g.bias_accel;
+    session::SessionInitialState init;
+    init.t_imu_ns = g.t_ns;
+    init.origin = "--init gt";
+    init.x.R_world_imu = g.T_world_imu.R();
+    init.x.p_world_imu = g.T_world_imu.p() + options.init_position_offset_m;
+    init.x.v_world_imu = g.v_world_imu;
+    init.x.bias_gyro = options.init_zero_bias ? Vec3::Zero() : g.bias_gyro;
+    init.x.bias_accel = options.init_zero_bias ? Vec3::Zero() : g.bias_accel;
     if (options.init_position_sigma_m > 0) {
       // The initializer's prior with a wider position block.
-      const estimator::InitializerOptions& o = eopts.initializer;
-      const double tilt = std::max(o.sigma_tilt_rad, 1e-4);
-      estimator::Vec15 d;
-      d << tilt, tilt, o.sigma_yaw_rad, Vec3::Constant(options.init_position_sigma_m),
-          Vec3::Constant(o.sigma_velocity_mps), Vec3::Constant(o.sigma_gyro_bias),
-          Vec3::Constant(o.sigma_accel_bias);
-      const estimator::Mat15 P = d.cwiseProduct(d).asDiagonal();
-      NV_RETURN_IF_ERROR(loc->InitializeFromState(g.t_ns, x, &P));
-    } else {
-      NV_RETURN_IF_ERROR(loc->InitializeFromState(g.t_ns, x));
+      InitialStateSigmas sigmas = estimator::InitialSigmasOf(eopts.initializer);
+      sigmas.position_m = options.init_position_sigma_m;
+      init.covariance = InitialStateCovariance(init.x.R_world_imu, sigmas);
     }
+    request.initial_state = init;
   } else {
     // Static: all IMU from shortly before the first image (the detector looks back).
     const int64_t t_from = data.cam0[first_img].t_ns + td_ns -
@@ -355,11 +297,47 @@ Result<RunSummary> RunEstimator(const RunOptions& options, std::ostream& log) {
     while (imu_i + 1 < data.imu.size() && data.imu[imu_i + 1].t_ns <= t_from) ++imu_i;
   }
 
+  // The map and its alignment.
+  std::string alignment = options.map_alignment;
+  if (!options.map_dir.empty()) {
+    NV_ASSIGN_OR_RETURN(request.map, MapSourceOfFolder(options.map_dir));
+    request.plugins.renderer = options.renderer;
+    request.plugins.descriptor = options.descriptor;
+    if (!options.renderer_config_path.empty()) {
+      NV_ASSIGN_OR_RETURN(request.plugins.renderer_config,
+                          ReadTextFile(options.renderer_config_path, "--renderer-config"));
+    }
+    if (alignment == "auto")
+      alignment = options.init == InitMode::kGroundTruth ? "identity" : "gt-first";
+    if (alignment == "identity") {
+      request.T_map_world = Sim3d::Identity();
+    } else if (alignment == "gt-first") {
+      if (data.groundtruth.empty()) {
+        return InvalidArgumentError(options.dataset_dir +
+                                    ": --map-alignment gt-first needs ground truth");
+      }
+    } else {
+      NV_ASSIGN_OR_RETURN(Sim3d T, ParseMapAlignment(alignment));
+      request.T_map_world = T;
+    }
+  }
+  PluginHostOptions host_options;
+  host_options.search_dirs = options.plugin_dirs;
+  NV_ASSIGN_OR_RETURN(PluginHost host, PluginHost::Create(host_options));
+  NV_ASSIGN_OR_RETURN(session::OpenedSession opened, session::OpenSession(request, host));
+  std::unique_ptr<Localizer> loc = std::move(opened.localizer);
+  Estimator* est = &loc->estimator();
+  if (opened.plugins) {
+    log << "map " << options.map_dir << ": renderer " << opened.plugins->renderer << ", descriptor "
+        << opened.plugins->descriptor << ", alignment " << alignment << ", "
+        << (lopts.map.synchronous ? "synchronous" : "worker thread") << "\n";
+  }
+
   RunSummary summary;
-  summary.map_enabled = plugins.has_value();
-  if (plugins) {
-    summary.renderer_name = plugins->renderer_name;
-    summary.descriptor_name = plugins->descriptor_name;
+  summary.map_enabled = opened.plugins.has_value();
+  if (opened.plugins) {
+    summary.renderer_name = opened.plugins->renderer;
+    summary.descriptor_name = opened.plugins->descriptor;
   }
   std::vector<StampedPose> poses;
   std::map<std::string, std::vector<double>> times_wall, times_cpu, map_times;
@@ -409,12 +387,12 @@ Result<RunSummary> RunEstimator(const RunOptions& options, std::ostream& log) {
     if (est->initialized() != was_initialized && !est->initialized()) ++summary.num_resets;
     was_initialized = est->initialized();
     if (out->tracking == TrackingState::kInitializing) continue;
-    if (plugins && !loc->map() && plugins->renderer) {
+    if (loc->has_map() && !loc->map_aligned()) {
       // gt-first: align the map once the estimator has a pose.
       std::optional<SE3d> T_gt = GroundTruthPoseAt(data.groundtruth, t_imu);
       if (T_gt) {
         const Sim3d T(T_gt.value() * out->T_world_imu.inverse());
-        NV_RETURN_IF_ERROR(enable_map(T));
+        NV_RETURN_IF_ERROR(loc->AlignMap(T));
         log << "map aligned at t " << std::fixed << std::setprecision(2)
             << static_cast<double>(rec.t_ns - t_first_cam) * 1e-9 << " s from the ground truth\n";
       }
@@ -452,8 +430,8 @@ Result<RunSummary> RunEstimator(const RunOptions& options, std::ostream& log) {
           << estimator::TrackingStateName(out->tracking) << "  tracked " << out->features.tracked
           << "  msckf " << out->features.msckf_used << "  slam " << out->features.slam << "  total "
           << std::setprecision(2) << out->timings.wall_ms.total << " ms";
-      if (const estimator::MapUpdater* m = loc->map()) {
-        const estimator::MapUpdaterStats ms = m->stats();
+      if (loc->has_map()) {
+        const estimator::MapStats ms = loc->map_stats();
         log << "  map applied " << ms.applied << "/" << ms.submitted << " inliers "
             << (ms.applied ? static_cast<double>(ms.inliers) / ms.applied : 0.0);
       }
@@ -477,8 +455,8 @@ Result<RunSummary> RunEstimator(const RunOptions& options, std::ostream& log) {
   summary.mean_tracked = sum_tracked / poses.size();
   summary.mean_msckf_used = sum_msckf / poses.size();
   summary.mean_slam = sum_slam / poses.size();
-  if (const estimator::MapUpdater* m = loc->map()) {
-    const estimator::MapUpdaterStats ms = m->stats();
+  if (loc->has_map()) {
+    const estimator::MapStats ms = loc->map_stats();
     summary.map_submitted = ms.submitted;
     summary.map_dropped = ms.dropped;
     summary.map_completed = ms.completed;

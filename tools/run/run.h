@@ -10,10 +10,15 @@
 // time_offset, the clock of the ground truth), with the covariance of the
 // estimator's pose (state.h convention).
 //
-// Initialization: "static" (the estimator's IMU detector) or "gt": the
-// last ground-truth state at or before the first image's IMU time (else the
-// first one), propagated to the image, with the initializer's prior sigmas
-// as covariance.
+// Initialization: "static" (the estimator's IMU detector) or "gt":
+// GroundTruthInitialState (server/sensor/initial_state.h: the last
+// ground-truth state at or before the first image's IMU time, else the first
+// one), propagated to the image, with the initializer's prior sigmas as
+// covariance (InitialStateCovariance, roll/pitch/yaw about the world axes).
+//
+// The session is opened by server/session/session_opener.h (OpenSession),
+// as the server opens its sessions; the map folder's map.yaml is read in one
+// place (MapSourceOfFolder in run.cc).
 //
 // Deterministic: the same dataset and options give the same output bytes.
 #pragma once
@@ -41,16 +46,21 @@ struct RunOptions {
   /// Kalibr IMU YAML; "" = <dataset_dir>/kalibr_imu_chain.yaml.
   std::string imu_calib_path;
   /// Estimator preset YAML (server/estimator/options.h keys, plus an
-  /// optional `map:` section of MapUpdaterOptions); "" = defaults.
+  /// optional `map:` section, MapPipelineOptions of
+  /// server/estimator/localizer.h); "" = defaults.
   std::string config_path;
   /// Prior map folder (docs/MAP_FORMAT.md). Non-empty turns on the NeRF-VINS
-  /// map update (server/estimator/map/map_updater.h).
+  /// map update (server/estimator/map_update.h, map/map_worker.h).
   std::string map_dir;
-  /// Renderer plugin (name or .so path); "" = the map's (map.yaml renderer.name).
+  /// The plugins follow the one rule of server/session/session_opener.h
+  /// (ChooseMapPlugins). Renderer plugin (name or .so path); "" = the map's
+  /// (map.yaml renderer.name).
   std::string renderer;
-  /// Renderer configuration YAML file handed to the plugin ("" = none).
+  /// Renderer configuration YAML file handed to the chosen renderer ("" = none).
   std::string renderer_config_path;
-  /// Descriptor plugin; "" = the preset's map.descriptor (default orb).
+  /// Descriptor plugin; "" = the preset's map.descriptor (default orb; a map
+  /// folder names none). The preset's map.descriptor_config applies only when
+  /// this is the preset's descriptor.
   std::string descriptor;
   /// Extra plugin directories, searched before $NERFVINS_PLUGIN_PATH and
   /// <bin>/../lib/nerfvins/plugins.

@@ -56,6 +56,11 @@ std::optional<FeatureTrack> FeatureDatabase::Get(FeatureId id) const {
   return it->second;
 }
 
+bool FeatureDatabase::Contains(FeatureId id) const {
+  std::lock_guard<std::mutex> lock(mu_);
+  return tracks_.count(id) > 0;
+}
+
 std::vector<FeatureTrack> FeatureDatabase::TakeLostTracks(int64_t t_ns, bool remove) {
   std::vector<FeatureTrack> out;
   std::lock_guard<std::mutex> lock(mu_);

@@ -53,6 +53,8 @@ class FeatureDatabase {
 
   /// A copy of one track, if present.
   std::optional<FeatureTrack> Get(FeatureId id) const;
+  /// Whether a track is present (Get without the copy).
+  bool Contains(FeatureId id) const;
 
   /// Tracks whose last observation is older than t_ns (they are no longer
   /// tracked: "lost"). With `remove`, they are erased from the database.

@@ -27,10 +27,14 @@ TEST(FeatureDatabase, AddAndGet) {
   FeatureDatabase db;
   EXPECT_EQ(db.size(), 0u);
   EXPECT_FALSE(db.Get(7).has_value());
+  EXPECT_FALSE(db.Contains(7));
   db.AddObservation(7, Obs(10, 1.0));
   db.AddObservation(7, Obs(20, 2.0));
   db.AddObservation(3, Obs(20, 3.0));
   EXPECT_EQ(db.size(), 2u);
+  EXPECT_TRUE(db.Contains(7));
+  EXPECT_TRUE(db.Contains(3));
+  EXPECT_FALSE(db.Contains(4));
   const auto t7 = db.Get(7);
   ASSERT_TRUE(t7.has_value());
   EXPECT_EQ(t7->id, 7u);
@@ -139,6 +143,7 @@ TEST(FeatureDatabase, RemoveObservationsAtErase) {
   db.AddObservation(3, Obs(30));
   db.RemoveObservationsAt(20);
   EXPECT_FALSE(db.Get(2).has_value());
+  EXPECT_FALSE(db.Contains(2)) << "a track left empty is gone";
   const auto t1 = db.Get(1);
   ASSERT_EQ(t1->observations.size(), 2u);
   EXPECT_EQ(t1->observations[0].t_ns, 10);
@@ -147,6 +152,7 @@ TEST(FeatureDatabase, RemoveObservationsAtErase) {
   EXPECT_EQ(db.Get(1)->observations.size(), 2u);
   db.Erase(1);
   EXPECT_FALSE(db.Get(1).has_value());
+  EXPECT_FALSE(db.Contains(1));
   db.Erase(12345);  // absent: no-op
   EXPECT_EQ(db.size(), 1u);
   db.Clear();

@@ -303,7 +303,10 @@ cv::Mat KltTracker::Normalize(const cv::Mat& image) {
 Result<TrackerStats> KltTracker::Track(int64_t t_ns, const cv::Mat& image) {
   const auto start = std::chrono::steady_clock::now();
   std::lock_guard<std::mutex> lock(mu_);
-  NV_RETURN_IF_ERROR(CheckImage(t_ns, image));
+  if (Status bad = CheckImage(t_ns, image); !bad.ok()) {
+    R_curr_prev_.reset();  // the motion hint was for this image
+    return bad;
+  }
   TrackerStats stats;
   try {
     const cv::Mat grey = Normalize(image);

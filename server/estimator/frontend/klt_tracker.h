@@ -152,7 +152,8 @@ class KltTracker : public Tracker {
   /// camera's size, stamped t_ns (strictly increasing). Errors:
   /// INVALID_ARGUMENT for an empty image, a wrong type or size (the message
   /// names both sizes) or a non-increasing stamp (names both stamps); the
-  /// tracker state is unchanged then. TrackerStats::num_rejected_klt also
+  /// tracker state is unchanged then, but for the SetPredictedRotation hint,
+  /// which was for this image and is dropped. TrackerStats::num_rejected_klt also
   /// counts tracks whose pixel could not be undistorted.
   Result<TrackerStats> Track(int64_t t_ns, const cv::Mat& image) override;
 

@@ -34,6 +34,9 @@ class Tracker {
   virtual ~Tracker() = default;
   /// Tracks into a new image (CV_8UC1, or CV_8UC3 in R,G,B order) stamped
   /// t_ns (strictly increasing). Appends the observations to the database.
+  /// Implementations check the image (empty, type, size against their
+  /// camera) and return INVALID_ARGUMENT naming both sizes, changing
+  /// nothing: the estimator relies on this check (it makes none of its own).
   virtual Result<TrackerStats> Track(int64_t t_ns, const cv::Mat& image) = 0;
   /// The features observed in the latest image.
   virtual std::vector<ActiveFeature> ActiveFeatures() const = 0;
