@@ -1,5 +1,5 @@
 # NeRF-VINS map updates on the simulated AR-table sequences: the ar_table VIO
-# preset plus the map updater (server/estimator/map/map_updater.h). Used with
+# preset plus the map update (server/estimator/map_update.h, map/map_worker.h). Used with
 #   nerfvins-run --config config/estimator/ar_table_map.yaml --map MAPDIR ...
 # and by the server for map sessions (estimator.default_preset).
 base: ar_table.yaml

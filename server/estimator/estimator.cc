@@ -631,15 +631,21 @@ Result<MapUpdateReport> Estimator::ApplyMapObservations(
   if (!obs.T_world_rendered.matrix().allFinite()) {
     return InvalidArgumentError("map update: the rendered pose is not finite");
   }
-  if (obs.rendered_camera.width() <= 0 || obs.rendered_camera.height() <= 0) {
-    return InvalidArgumentError("map update: the rendered camera has no size");
+  const Camera& cam_r = obs.rendered_camera;
+  if (cam_r.width() <= 0 || cam_r.height() <= 0 || !(cam_r.fx() > 0) || !(cam_r.fy() > 0) ||
+      !std::isfinite(cam_r.fx()) || !std::isfinite(cam_r.fy())) {
+    return InvalidArgumentError(
+        "map update: the rendered camera has no size or no positive, finite focal length");
   }
   if (!initialized_) return FailedPreconditionError("map update: the estimator is not initialized");
   if (!state_.clones.count(obs.clone_t_ns)) {
     return NotFoundError("map update: no clone at " + std::to_string(obs.clone_t_ns) +
                          " ns in the window");
   }
-  return ApplyMapMeasurements(obs.clone_t_ns, map_updater_->Model(obs, tracks_at_clone));
+  // Model's measurements are finite with positive definite covariances by
+  // construction (finite pose and coordinates, a positive pixel sigma and
+  // focal length): they skip Validate.
+  return FuseMapMeasurements(obs.clone_t_ns, map_updater_->Model(obs, tracks_at_clone));
 }
 
 Result<MapUpdateReport> Estimator::ApplyMapMeasurements(int64_t clone_t_ns,
@@ -650,6 +656,10 @@ Result<MapUpdateReport> Estimator::ApplyMapMeasurements(int64_t clone_t_ns,
                          " ns in the window");
   }
   NV_RETURN_IF_ERROR(MapUpdater::Validate(m));
+  return FuseMapMeasurements(clone_t_ns, m);
+}
+
+MapUpdateReport Estimator::FuseMapMeasurements(int64_t clone_t_ns, const MapMeasurements& m) {
   MapUpdateReport rep;
   if (!m.bearings.empty()) {
     Status s = MapUpdater::UpdateBearings(&state_, clone_t_ns, m.bearings, *database_, &msckf_,

@@ -253,6 +253,9 @@ class Estimator {
   Status MarginalizeOldestClone(SlamStats* slam_stats);
   void PruneImu();
   void FillOutput(int64_t t_ns, EstimatorOutput* out) const;
+  /// ApplyMapMeasurements after its checks (valid measurements, a clone in
+  /// the window).
+  MapUpdateReport FuseMapMeasurements(int64_t clone_t_ns, const MapMeasurements& m);
   /// Median pixel motion of the features also seen in the previous image (-1: none).
   double MedianDisparity(std::unordered_map<FeatureId, Vec2> now);
   void ResetFilter(const std::string& why);

@@ -1,5 +1,6 @@
 #include "server/estimator/localizer.h"
 
+#include <chrono>
 #include <filesystem>
 #include <fstream>
 #include <opencv2/imgproc.hpp>
@@ -182,10 +183,11 @@ MapJobReport Localizer::Apply(MapJobResult* r) {
     ++stats_.stale;
     rep.message = "clone left the window before the result arrived";
   } else {
-    const Stopwatch watch;
+    const auto t0 = std::chrono::steady_clock::now();
     Result<MapUpdateReport> u =
         estimator_->ApplyMapObservations(r->observations, r->tracks_at_clone);
-    rep.update_ms = watch.WallMs();
+    rep.update_ms =
+        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
     if (!u.ok()) {
       rep.message = "filter rejected the map update: " + u.status().ToString();
     } else {

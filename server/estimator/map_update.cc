@@ -135,6 +135,7 @@ FeatureId TrackAssociator::Nearest(const Vec2& uv) const {
 MapMeasurements MapUpdater::Model(const MapObservations& obs,
                                   const std::vector<ActiveFeature>& tracks) const {
   MapMeasurements out;
+  out.bearings.reserve(options_.mode == MapUpdateMode::kBearing ? obs.matches.size() : 0);
   const Camera& cam_r = obs.rendered_camera;
   const Mat3 R_rendered_world = obs.T_world_rendered.R().transpose();
   const double sigma_rot = options_.sigma_align_rot_deg * M_PI / 180.0;
@@ -144,9 +145,9 @@ MapMeasurements MapUpdater::Model(const MapObservations& obs,
   const TrackAssociator tracks_near(tracks,
                                     options_.track_association_px * options_.track_association_px);
   for (const MapMatch& m : obs.matches) {
-    Vec2 xy_live, z;
-    if (!live_camera_.UndistortToNormalized(m.uv_live, &xy_live)) continue;
-    if (!cam_r.UndistortToNormalized(m.uv_rendered, &z)) continue;
+    if (!m.uv_live.allFinite() || !m.xy_live.allFinite() || !m.z_rendered.allFinite()) continue;
+    const Vec2& xy_live = m.xy_live;
+    const Vec2& z = m.z_rendered;
     const bool has_depth = std::isfinite(m.depth_m) && m.depth_m > 0;
     const double d_world = has_depth ? m.depth_m : options_.nominal_depth_m;
     const Vec3 p_r = d_world * Vec3(z.x(), z.y(), 1.0);
@@ -209,12 +210,15 @@ Status MapUpdater::UpdateBearings(State* state, int64_t clone_t_ns,
                                   MapUpdateReport* rep) {
   rep->bearings += static_cast<int>(bearings.size());
   std::vector<std::pair<FeatureId, FixedPoseObservation>> slam_obs;
+  // Points used at once: views of one point share a key (> 0); a bearing
+  // without a key is a point of its own. They are processed singles first,
+  // the latest first, then by increasing key.
   struct Point {
     Vec2 live_xy;
     std::vector<FixedPoseObservation> views;
   };
-  std::map<int, Point> points;  // by key; negative keys are single observations
-  int next_single = -1;
+  std::vector<const MapBearing*> singles;
+  std::map<int, Point> keyed;
   for (const MapBearing& o : bearings) {
     if (o.feature_id != 0 && state->slam.count(o.feature_id)) {
       slam_obs.emplace_back(o.feature_id, o.view);
@@ -229,10 +233,13 @@ Status MapUpdater::UpdateBearings(State* state, int64_t clone_t_ns,
       ++rep->dropped;
       continue;
     }
-    const int key = o.point_key > 0 ? o.point_key : next_single--;
-    Point& p = points[key];
-    p.live_xy = o.live_xy;
-    p.views.push_back(o.view);
+    if (o.point_key > 0) {
+      Point& p = keyed[o.point_key];
+      p.live_xy = o.live_xy;
+      p.views.push_back(o.view);
+    } else {
+      singles.push_back(&o);
+    }
   }
   if (!slam_obs.empty()) {
     SlamStats s;
@@ -240,24 +247,30 @@ Status MapUpdater::UpdateBearings(State* state, int64_t clone_t_ns,
     rep->slam_applied += s.fixed_used;
     rep->rejected += s.rejected;
   }
-  if (!points.empty()) {
+  if (!singles.empty() || !keyed.empty()) {
     std::vector<FeatureSystem> systems;
-    for (const auto& [key, p] : points) {
-      FeatureTrack track;
-      FeatureObservation fo;
-      fo.t_ns = clone_t_ns;
-      fo.xy = p.live_xy;
-      track.observations.push_back(fo);
+    systems.reserve(singles.size() + keyed.size());
+    FeatureTrack track;  // one observation: the live image at the clone
+    track.observations.resize(1);
+    track.observations[0].t_ns = clone_t_ns;
+    auto use = [&](const Vec2& live_xy, const std::vector<FixedPoseObservation>& views) {
+      track.observations[0].xy = live_xy;
       FeatureSystem sys;
       Vec3 pw;
       MsckfStats ms;
-      if (msckf->ProcessTrack(*state, track, p.views, &sys, &pw, &ms)) {
+      if (msckf->ProcessTrack(*state, track, views, &sys, &pw, &ms)) {
         systems.push_back(std::move(sys));
         ++rep->immediate_used;
       } else {
         ++rep->rejected;
       }
+    };
+    std::vector<FixedPoseObservation> one(1);
+    for (auto it = singles.rbegin(); it != singles.rend(); ++it) {
+      one[0] = (*it)->view;
+      use((*it)->live_xy, one);
     }
+    for (const auto& [key, p] : keyed) use(p.live_xy, p.views);
     if (!systems.empty()) {
       StackedSystem s = StackSystems(systems);
       CompressMeasurements(&s.H, &s.r);

@@ -5,9 +5,9 @@
 // INPUT (MapObservations): what the map worker (map/map_worker.h) found for
 // the live image at clone k: the inlier pixel pairs between the live image
 // and a view of the prior map rendered at a known pose T_world_rendered (NOT
-// in the state), the rendered view's camera, and the rendered depth where
-// the renderer gives one. With it, the KLT features tracked at clone k (for
-// the track association).
+// in the state) with their undistorted normalized coordinates, the rendered
+// view's camera, and the rendered depth where the renderer gives one. With
+// it, the KLT features tracked at clone k (for the track association).
 //
 // MEASUREMENT MODELS (frames: world, render = the rendered camera, OpenCV
 // axes; z is an undistorted normalized coordinate):
@@ -104,10 +104,14 @@ struct MapUpdateOptions {
 /// keys of the section and calls Finish). Does not validate.
 Status ReadMapUpdateOptions(YamlReader* reader, MapUpdateOptions* options);
 
-/// One inlier match between the live and the rendered image.
+/// One inlier match between the live and the rendered image: the pixel pair
+/// and its undistorted normalized coordinates (the worker computes them for
+/// its geometric check; the live camera's model and rendered_camera's).
 struct MapMatch {
   Vec2 uv_live = Vec2::Zero();      ///< distorted pixel in the live image
   Vec2 uv_rendered = Vec2::Zero();  ///< pixel in the rendered image (rendered_camera)
+  Vec2 xy_live = Vec2::Zero();      ///< undistorted normalized coordinate of uv_live
+  Vec2 z_rendered = Vec2::Zero();   ///< undistorted normalized coordinate of uv_rendered
   /// Rendered depth (z of the point in the rendered camera), world metres;
   /// <= 0 or not finite: none.
   double depth_m = 0.0;
@@ -117,7 +121,7 @@ struct MapMatch {
 struct MapObservations {
   int64_t clone_t_ns = 0;  ///< the clone (image stamp) the live image belongs to
   SE3d T_world_rendered;   ///< the pose the renderer actually used, in world
-  Camera rendered_camera;  ///< intrinsics of uv_rendered
+  Camera rendered_camera;  ///< intrinsics of uv_rendered (its focal length sets the pixel noise)
   std::vector<MapMatch> matches;
 };
 
@@ -218,11 +222,10 @@ class MapUpdater {
   MapUpdater(const MapUpdateOptions& options, const Camera& live_camera)
       : options_(options), live_camera_(live_camera) {}
 
-  /// The measurement models of one map result: undistorts both pixels of
-  /// every match (a match whose pixel cannot be undistorted is left out),
-  /// builds its bearing (eq. 8-9) or, in mode bearing_depth with a rendered
-  /// depth, its 2D-3D constraint, and associates the live keypoint with the
-  /// features tracked at the clone.
+  /// The measurement models of one map result: for every match (one with a
+  /// non-finite coordinate is left out) its bearing (eq. 8-9) or, in mode
+  /// bearing_depth with a rendered depth, its 2D-3D constraint, and the
+  /// association of its live pixel with the features tracked at the clone.
   MapMeasurements Model(const MapObservations& obs,
                         const std::vector<ActiveFeature>& tracks_at_clone) const;
 

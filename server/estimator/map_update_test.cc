@@ -1,6 +1,6 @@
 // The map update's measurement models (map_update.h): the bearing model and
 // its Jacobians, the eq. 9 noise, the track association and the modelling of
-// the map worker's pixel pairs.
+// the map worker's matches.
 #include "server/estimator/map_update.h"
 
 #include <gtest/gtest.h>
@@ -146,6 +146,9 @@ class MapModelTest : public ::testing::Test {
       ASSERT_TRUE(live_.Project(p_live, &m.uv_live));
       const Vec3 p_r = obs_.T_world_rendered.inverse() * p_world;
       ASSERT_TRUE(obs_.rendered_camera.Project(p_r, &m.uv_rendered));
+      // What the worker returns: the pixels undistorted by each camera.
+      ASSERT_TRUE(live_.UndistortToNormalized(m.uv_live, &m.xy_live));
+      ASSERT_TRUE(obs_.rendered_camera.UndistortToNormalized(m.uv_rendered, &m.z_rendered));
       m.depth_m = p_r.z();
       obs_.matches.push_back(m);
     }
@@ -156,7 +159,7 @@ class MapModelTest : public ::testing::Test {
   std::vector<Vec3> points_;
 };
 
-TEST_F(MapModelTest, BearingsUndistortBothPixelsAndJoinTheNearestTrack) {
+TEST_F(MapModelTest, BearingsOfTheRenderedViewJoinTheNearestTrack) {
   MapUpdateOptions o;
   o.sigma_px = 2.0;
   const MapUpdater updater(o, live_);
@@ -231,15 +234,16 @@ TEST_F(MapModelTest, BearingDepthModeTurnsMatchesWithDepthIntoMapPoints) {
   EXPECT_TRUE(MapUpdater::Validate(m).ok());
 }
 
-TEST_F(MapModelTest, PixelsThatCannotBeUndistortedAreLeftOut) {
+TEST_F(MapModelTest, MatchesWithNonFiniteCoordinatesAreLeftOut) {
   const MapUpdater updater(MapUpdateOptions(), live_);
-  obs_.matches[0].uv_live = Vec2(std::numeric_limits<double>::quiet_NaN(), 3.0);
-  obs_.matches[1].uv_rendered.y() = std::numeric_limits<double>::infinity();
+  obs_.matches[0].xy_live = Vec2(std::numeric_limits<double>::quiet_NaN(), 3.0);
+  obs_.matches[1].z_rendered.y() = std::numeric_limits<double>::infinity();
   const MapMeasurements m = updater.Model(obs_, {});
   ASSERT_EQ(m.bearings.size(), 1u);
   Vec2 z;
   ASSERT_TRUE(MapBearingModel(obs_.T_world_rendered, points_[2], &z));
   EXPECT_MATRIX_NEAR(m.bearings[0].view.z, z, 1e-9);
+  EXPECT_TRUE(MapUpdater::Validate(m).ok());
 }
 
 TEST(MapUpdateOptionsTest, ValidationNamesTheKey) {

@@ -19,7 +19,7 @@
 //     use_env_path: true
 //     use_default_dir: true
 //     required_abi_minor: <NV_ABI_MINOR>
-//     default_descriptor: orb      # descriptor plugin of map sessions ("" = none)
+//     default_descriptor: orb      # descriptor of map sessions ("" = the preset's map.descriptor)
 //     allow_client_choice: false   # SessionOpen.plugins is honoured
 //   maps:
 //     dir: ""                      # one sub-folder per map (docs/MAP_FORMAT.md)
@@ -89,7 +89,8 @@ struct QueueOptions {
 struct PluginOptions {
   PluginHostOptions host;
   /// Descriptor plugin of map sessions unless a map override or (where
-  /// allowed) the client names another. "" = no default.
+  /// allowed) the client names another. "" = none: the preset's
+  /// map.descriptor (the rule of server/session/session_opener.h).
   std::string default_descriptor = "orb";
   /// Whether SessionOpen.plugins may choose the renderer / descriptor.
   bool allow_client_choice = false;

@@ -512,7 +512,8 @@ TEST(KltTracker, RansacRejectsAnIndependentlyMovingPatch) {
 
   auto run = [&](bool ransac, int* in_patch_at_start, int* rejected_ransac) {
     KltTrackerOptions options;
-    if (!ransac) options.ransac_min_features = 1 << 30;  // never enough tracks: off
+    // Never enough tracks (at most num_features = 200 here; 10000 is the bound): off.
+    if (!ransac) options.ransac_min_features = 10000;
     auto tracker = MakeTracker(options);
     int violations = 0;
     *rejected_ransac = 0;

@@ -378,8 +378,9 @@ MapJobResult MapWorker::Run(MapJob job) {
       return out;
     }
 
-    // 5. The observations: the inlier pairs with the rendered depth. The
-    // rendered depth is in map metres; the world's differ by the scale s.
+    // 5. The observations: the inlier pairs (undistorted; a pair that cannot
+    // be is left out) with the rendered depth. The rendered depth is in map
+    // metres; the world's differ by the scale s.
     MapObservations& obs = out.observations;
     obs.T_world_rendered = T_world_rendered;
     obs.rendered_camera = cam_rendered;
@@ -389,6 +390,8 @@ MapJobResult MapWorker::Run(MapJob job) {
       MapMatch m;
       m.uv_live = uv_live[i];
       m.uv_rendered = uv_rend[i];
+      if (!calib_.camera.UndistortToNormalized(uv_live[i], &m.xy_live)) continue;
+      if (!cam_rendered.UndistortToNormalized(uv_rend[i], &m.z_rendered)) continue;
       double depth = 0.0;
       if (SampleDepth(view->depth, uv_rend[i].x(), uv_rend[i].y(), sx, sy, &depth))
         m.depth_m = depth / T_map_world_.scale();

@@ -17,12 +17,13 @@
 //      keeps the matches consistent with the KNOWN relative pose of the two
 //      cameras (symmetric epipolar distance), falling back to a RANSAC on
 //      the fundamental matrix when too few survive;
-//   3. returns the inliers as MapObservations: pixel pairs, the pose the
-//      renderer actually used in world (T_world_rendered = T_world_map *
-//      T_map_rendered: the keyframe baseline returns its keyframe's pose), the
-//      rendered camera (after upsampling), and the rendered depth at each
-//      match in world metres (the map's depth / s; none at invalid pixels
-//      and depth edges).
+//   3. returns the inliers as MapObservations: pixel pairs with their
+//      undistorted normalized coordinates (a pair that cannot be undistorted
+//      is left out), the pose the renderer actually used in world
+//      (T_world_rendered = T_world_map * T_map_rendered: the keyframe
+//      baseline returns its keyframe's pose), the rendered camera (after
+//      upsampling), and the rendered depth at each match in world metres
+//      (the map's depth / s; none at invalid pixels and depth edges).
 //
 // Threading: with `threaded`, jobs run on the worker's own thread behind a
 // queue of one job, latest wins (an unstarted job is replaced by a newer one
