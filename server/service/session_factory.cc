@@ -174,9 +174,10 @@ Result<SessionSetup> ResolveSessionOpen(const ServerResources& res, const pb::Se
   }
   if (!open.estimator_overrides_yaml().empty()) {
     // The server's policy: allowed keys, then the options' ranges (override_policy.h).
-    NV_ASSIGN_OR_RETURN(req.options.estimator,
-                        ApplyClientOverrides(req.options.estimator, open.estimator_overrides_yaml(),
-                                             opt.client_overrides, "open.estimator_overrides_yaml"));
+    NV_ASSIGN_OR_RETURN(
+        req.options.estimator,
+        ApplyClientOverrides(req.options.estimator, open.estimator_overrides_yaml(),
+                             opt.client_overrides, "open.estimator_overrides_yaml"));
   }
 
   // ---- initial state ------------------------------------------------------------
