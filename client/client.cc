@@ -5,7 +5,9 @@
 #include <algorithm>
 #include <atomic>
 #include <condition_variable>
+#include <cstdlib>
 #include <deque>
+#include <fstream>
 #include <mutex>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
@@ -546,6 +548,39 @@ Result<std::unique_ptr<Session>> OpenSession(Client& client, const pb::SessionOp
                                              int receive_queue_capacity) {
   return OpenSessionImpl(client, open.SerializeAsString(), callbacks, imu_batch_size,
                          receive_queue_capacity);
+}
+
+Result<std::string> ResolveBearerToken(const std::string& token_flag, const std::string& token_file,
+                                       bool tls, std::vector<std::string>* warnings) {
+  std::string token;
+  if (!token_file.empty()) {
+    if (!token_flag.empty())
+      return InvalidArgumentError("--token and --token-file exclude each other");
+    std::ifstream in(token_file);
+    if (!in) return NotFoundError("cannot read the token file " + token_file);
+    std::string line;
+    while (std::getline(in, line)) {
+      const size_t b = line.find_first_not_of(" \t\r");
+      if (b == std::string::npos || line[b] == '#') continue;
+      const size_t e = line.find_last_not_of(" \t\r");
+      token = line.substr(b, e - b + 1);
+      break;
+    }
+    if (token.empty())
+      return InvalidArgumentError("the token file " + token_file + " holds no token");
+  } else if (!token_flag.empty()) {
+    token = token_flag;
+    if (warnings)
+      warnings->push_back(
+          "a token given with --token is visible to other users of this machine (ps); prefer "
+          "--token-file or $NERFVINS_TOKEN");
+  } else if (const char* env = std::getenv("NERFVINS_TOKEN"); env && *env) {
+    token = env;
+  }
+  if (!token.empty() && !tls && warnings)
+    warnings->push_back(
+        "sending the bearer token over PLAINTEXT (no --tls): anyone on the path can read it");
+  return token;
 }
 
 }  // namespace nerfvins::client

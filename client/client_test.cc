@@ -5,6 +5,8 @@
 
 #include <algorithm>
 #include <atomic>
+#include <cstdlib>
+#include <fstream>
 #include <thread>
 
 #include "nerfvins/client_proto.h"
@@ -59,6 +61,49 @@ SyntheticStream Data(double seconds) {
   service::testing::SyntheticStreamOptions o;
   o.duration_s = seconds;
   return MakeSyntheticStream(o);
+}
+
+TEST(Client, ResolveBearerTokenOrderAndWarnings) {
+  const std::string dir = ::testing::TempDir();
+  const std::string file = dir + "/nv_token_test.txt";
+  { std::ofstream(file) << "# a comment\n\n   file-token-0123456789abcdef  \n second\n"; }
+  const std::string empty_file = dir + "/nv_token_empty.txt";
+  { std::ofstream(empty_file) << "# only a comment\n"; }
+  ::unsetenv("NERFVINS_TOKEN");
+
+  std::vector<std::string> w;
+  Result<std::string> t = ResolveBearerToken("", file, /*tls=*/true, &w);
+  ASSERT_TRUE(t.ok()) << t.status().ToString();
+  EXPECT_EQ(*t, "file-token-0123456789abcdef");
+  EXPECT_TRUE(w.empty());
+
+  w.clear();
+  t = ResolveBearerToken("flag-token", "", /*tls=*/false, &w);
+  ASSERT_TRUE(t.ok());
+  EXPECT_EQ(*t, "flag-token");
+  ASSERT_EQ(w.size(), 2u);  // visible in ps; sent over plaintext
+  EXPECT_NE(w[0].find("ps"), std::string::npos);
+  EXPECT_NE(w[1].find("PLAINTEXT"), std::string::npos);
+
+  ::setenv("NERFVINS_TOKEN", "env-token", 1);
+  w.clear();
+  t = ResolveBearerToken("", "", /*tls=*/true, &w);
+  ASSERT_TRUE(t.ok());
+  EXPECT_EQ(*t, "env-token");
+  EXPECT_TRUE(w.empty());
+  ::unsetenv("NERFVINS_TOKEN");
+
+  t = ResolveBearerToken("", "", /*tls=*/false, &w);
+  ASSERT_TRUE(t.ok());
+  EXPECT_EQ(*t, "");
+
+  EXPECT_EQ(ResolveBearerToken("x", file, true, nullptr).status().code(),
+            StatusCode::kInvalidArgument);
+  EXPECT_EQ(ResolveBearerToken("", dir + "/nv_no_such_token", true, nullptr).status().code(),
+            StatusCode::kNotFound);
+  Result<std::string> e = ResolveBearerToken("", empty_file, true, nullptr);
+  EXPECT_EQ(e.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(e.status().message().find("holds no token"), std::string::npos);
 }
 
 TEST(Client, ConnectFailsClearly) {

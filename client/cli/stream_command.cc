@@ -23,42 +23,6 @@ struct StreamArgs {
   std::string token_file;
 };
 
-// The bearer token: --token-file (first non-comment line), else --token, else
-// $NERFVINS_TOKEN. A token on the command line is visible to every user of
-// the machine (ps, /proc): a warning says so. Sending it without TLS is
-// warned about too. Returns false (message printed) on a bad --token-file.
-bool ResolveToken(const StreamArgs& a, std::string* token, std::ostream& err) {
-  if (!a.token_file.empty()) {
-    if (!token->empty()) {
-      err << "nerfvins-client stream: --token and --token-file exclude each other\n";
-      return false;
-    }
-    std::ifstream in(a.token_file);
-    if (!in) {
-      err << "nerfvins-client stream: cannot read --token-file " << a.token_file << "\n";
-      return false;
-    }
-    std::string line;
-    while (std::getline(in, line)) {
-      const size_t b = line.find_first_not_of(" \t\r");
-      if (b == std::string::npos || line[b] == '#') continue;
-      const size_t e = line.find_last_not_of(" \t\r");
-      *token = line.substr(b, e - b + 1);
-      break;
-    }
-    if (token->empty()) {
-      err << "nerfvins-client stream: --token-file " << a.token_file << " holds no token\n";
-      return false;
-    }
-  } else if (!token->empty()) {
-    err << "nerfvins-client stream: warning: a token given with --token is visible to other "
-           "users of this machine (ps); prefer --token-file or $NERFVINS_TOKEN\n";
-  } else if (const char* env = std::getenv("NERFVINS_TOKEN"); env && *env) {
-    *token = env;
-  }
-  return true;
-}
-
 int Run(StreamArgs& a) {
   StreamOptions& o = a.options;
   if (a.realtime && a.fast) {
@@ -96,10 +60,17 @@ int Run(StreamArgs& a) {
     o.connect.tls_root_certs_pem = ss.str();
     o.connect.tls = true;
   }
-  if (!ResolveToken(a, &o.connect.token, std::cerr)) return 2;
-  if (!o.connect.token.empty() && !o.connect.tls) {
-    std::cerr << "nerfvins-client stream: WARNING: sending the bearer token over PLAINTEXT (no "
-                 "--tls): anyone on the path can read it\n";
+  {
+    std::vector<std::string> warnings;
+    Result<std::string> token =
+        ResolveBearerToken(o.connect.token, a.token_file, o.connect.tls, &warnings);
+    if (!token.ok()) {
+      std::cerr << "nerfvins-client stream: " << token.status().message() << "\n";
+      return 2;
+    }
+    for (const std::string& w : warnings)
+      std::cerr << "nerfvins-client stream: WARNING: " << w << "\n";
+    o.connect.token = *token;
   }
   if (a.quiet) o.status_period_s = 0;
   Result<StreamSummary> r = RunStream(o, std::cerr);

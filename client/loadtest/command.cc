@@ -30,6 +30,7 @@ struct LoadtestArgs {
   std::string encoding = "jpeg";
   std::string json_path;
   std::string tls_roots_file;
+  std::string token_file;
   bool find_max = false;
   int find_max_cap = 64;
   double cooldown_s = 3.0;
@@ -68,6 +69,17 @@ int Run(LoadtestArgs& a) {
     ss << in.rdbuf();
     o.connect.tls_root_certs_pem = ss.str();
     o.connect.tls = true;
+  }
+  {
+    std::vector<std::string> warnings;
+    Result<std::string> token =
+        ResolveBearerToken(o.connect.token, a.token_file, o.connect.tls, &warnings);
+    if (!token.ok()) {
+      std::cerr << me << ": " << token.status().message() << "\n";
+      return 2;
+    }
+    for (const std::string& w : warnings) std::cerr << me << ": WARNING: " << w << "\n";
+    o.connect.token = *token;
   }
   o.progress = !a.quiet;
   // Only the part of the dataset the schedule reaches is encoded.
@@ -263,7 +275,10 @@ void AddLoadtestCommand(CLI::App& app, int* exit_code) {
       ->capture_default_str();
   cmd->add_option("--server-pid", o.server_pid,
                   "pid of a local nerfvins-server: report its process CPU (/proc/<pid>/stat)");
-  cmd->add_option("--token", o.connect.token, "bearer token");
+  cmd->add_option("--token", o.connect.token,
+                  "bearer token (visible in ps; prefer --token-file or $NERFVINS_TOKEN)");
+  cmd->add_option("--token-file", args->token_file,
+                  "file holding the bearer token (first non-comment line)");
   cmd->add_flag("--tls", o.connect.tls, "use TLS (system roots unless --tls-roots)");
   cmd->add_option("--tls-roots", args->tls_roots_file,
                   "PEM file of the roots to trust (implies --tls)");

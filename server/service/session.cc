@@ -523,16 +523,6 @@ Status Session::DoOpen() {
     open = *open_msg_;
   }
   NV_ASSIGN_OR_RETURN(SessionSetup setup, ResolveSessionOpen(*resources_, open));
-  {
-    const Camera& cam = setup.pipeline.calibration.camera;
-    const int64_t pixels = static_cast<int64_t>(cam.width()) * cam.height();
-    if (pixels > limits_.max_image_pixels)
-      return InvalidArgumentError("open.calibration: the camera is " + std::to_string(cam.width()) +
-                                  "x" + std::to_string(cam.height()) + " = " +
-                                  std::to_string(pixels) +
-                                  " pixels, above this server's limits.max_image_pixels = " +
-                                  std::to_string(limits_.max_image_pixels));
-  }
   const std::string map_id = setup.map_id;
   NV_ASSIGN_OR_RETURN(pipeline_, SessionPipeline::Create(std::move(setup.pipeline)));
   const CameraCalibration& calib = pipeline_->calibration();

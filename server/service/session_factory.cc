@@ -166,6 +166,19 @@ Result<SessionSetup> ResolveSessionOpen(const ServerResources& res, const pb::Se
           "open: a calibration is required (open.calibration or open.calibration_name)");
   }
 
+  {
+    // Before anything is sized by the camera (the tracker's grid, the map
+    // worker's buffers): a camera above the server's cap is refused here.
+    const Camera& cam = req.calibration.camera;
+    const int64_t pixels = static_cast<int64_t>(cam.width()) * cam.height();
+    if (pixels > opt.limits.max_image_pixels)
+      return InvalidArgumentError("open.calibration: the camera is " + std::to_string(cam.width()) +
+                                  "x" + std::to_string(cam.height()) + " = " +
+                                  std::to_string(pixels) +
+                                  " pixels, above this server's limits.max_image_pixels = " +
+                                  std::to_string(opt.limits.max_image_pixels));
+  }
+
   // ---- estimator options --------------------------------------------------------
   setup.preset = open.preset().empty() ? opt.estimator.default_preset : open.preset();
   req.options = res.default_options;

@@ -349,6 +349,10 @@ TEST(Security, F4_DropOldestKeepsMemoryFlat) {
   int written = 0;
   // RSS once a second while the client writes as fast as it can and reads
   // nothing: after a warm-up (allocator arenas, HTTP/2 buffers) it must be flat.
+  // gRPC's buffers make single samples swing by +-20 MiB on a loaded machine,
+  // so the check compares medians of windows: the second quarter of the run
+  // against the last quarter. A leak of 2 MiB/s (about 80 bytes per dropped
+  // frame at the ~25k frames/s this writes) raises the late median by 16 MiB.
   std::vector<long> rss;
   std::atomic<bool> sampling{true};
   std::thread sampler([&] {
@@ -357,7 +361,7 @@ TEST(Security, F4_DropOldestKeepsMemoryFlat) {
       rss.push_back(srv.RssKb());
     }
   });
-  const double seconds = 12.0;
+  const double seconds = 16.0;
   NeverRead(srv.address(), seconds, &written);
   sampling = false;
   sampler.join();
@@ -365,10 +369,18 @@ TEST(Security, F4_DropOldestKeepsMemoryFlat) {
   for (long r : rss) trace += std::to_string(r / 1024) + " ";
   std::printf("drop_oldest non-reader: %d frames in %.0f s; RSS %.1f MiB at start, then (MiB) %s\n",
               written, seconds, rss0 / 1024.0, trace.c_str());
-  ASSERT_GE(rss.size(), 10u);
-  const long late_growth = rss[rss.size() - 2] - rss[rss.size() / 2 - 1];
-  EXPECT_LT(rss.back() - rss0, 128 * 1024);
-  EXPECT_LT(late_growth, 16 * 1024) << "memory kept growing in the second half: " << trace;
+  ASSERT_GE(rss.size(), 14u);
+  auto median = [&](size_t begin, size_t end) {
+    std::vector<long> w(rss.begin() + begin, rss.begin() + end);
+    std::sort(w.begin(), w.end());
+    return w.size() % 2 ? w[w.size() / 2] : (w[w.size() / 2 - 1] + w[w.size() / 2]) / 2;
+  };
+  const size_t n = rss.size();
+  const long early = median(n / 4, n / 2), late = median(3 * n / 4, n);
+  EXPECT_LT(*std::max_element(rss.begin(), rss.end()) - rss0, 128 * 1024);
+  EXPECT_LT(late - early, 16 * 1024)
+      << "memory kept growing: median " << early / 1024 << " MiB in the second quarter, "
+      << late / 1024 << " MiB in the last; samples (MiB) " << trace;
   EXPECT_EQ(side.Finish(), "");
 }
 

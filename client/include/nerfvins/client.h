@@ -64,6 +64,16 @@ struct ConnectOptions {
   double connect_timeout_s = 10.0;
 };
 
+/// Where a command-line client takes its bearer token from, in this order:
+/// the first line of `token_file` that is neither blank nor a '#' comment
+/// (trimmed), else `token_flag`, else $NERFVINS_TOKEN, else none (""). Giving
+/// both a file and a flag is INVALID_ARGUMENT; an unreadable or empty file is
+/// NOT_FOUND / INVALID_ARGUMENT naming it. `warnings` (may be null) receives
+/// one line per risk: a token given on the command line (visible to every
+/// user in ps), a token sent without TLS (`tls` = the connection's setting).
+Result<std::string> ResolveBearerToken(const std::string& token_flag, const std::string& token_file,
+                                       bool tls, std::vector<std::string>* warnings);
+
 enum class TrackingState { kUnspecified = 0, kInitializing = 1, kTracking = 2, kLost = 3 };
 const char* TrackingStateName(TrackingState s);
 
