@@ -337,7 +337,10 @@ TEST(Security, F4_ANonReaderEndsAndMemoryStaysFlat) {
       written, wall, ended_at_ms.load(), rss0 / 1024.0, rss1 / 1024.0, cpu, 100 * cpu / wall);
   EXPECT_GE(ended_at_ms.load(), 0) << "the non-reader's session never ended";
   EXPECT_LT(ended_at_ms.load(), 5000);
-  EXPECT_LT(rss1 - rss0, 64 * 1024) << "memory grew while the client did not read";
+  if (kSanitizedBuild)
+    std::printf("sanitized build: the RSS bound (64 MiB) is checked by the Release suite\n");
+  else
+    EXPECT_LT(rss1 - rss0, 64 * 1024) << "memory grew while the client did not read";
   EXPECT_EQ(side.Finish(), "");
 }
 
@@ -379,8 +382,15 @@ TEST(Security, F4_DropOldestKeepsMemoryFlat) {
   };
   const size_t n = rss.size();
   const long early = median(n / 4, n / 2), late = median(3 * n / 4, n);
-  EXPECT_LT(*std::max_element(rss.begin(), rss.end()) - rss0, 128 * 1024);
-  EXPECT_LT(late - early, 16 * 1024)
+  if (kSanitizedBuild)
+    std::printf("sanitized build: the RSS bound (128 MiB) is checked by the Release suite\n");
+  else
+    EXPECT_LT(*std::max_element(rss.begin(), rss.end()) - rss0, 128 * 1024);
+  // Under a sanitizer the allocator's recycling of its quarantine and caches
+  // creeps by up to ~15 MiB over such a run (measured under ASan: medians
+  // 458 -> 471 MiB), so the tolerance there is 48 MiB; Release keeps 16.
+  const long tolerance_kb = (kSanitizedBuild ? 48 : 16) * 1024;
+  EXPECT_LT(late - early, tolerance_kb)
       << "memory kept growing: median " << early / 1024 << " MiB in the second quarter, "
       << late / 1024 << " MiB in the last; samples (MiB) " << trace;
   EXPECT_EQ(side.Finish(), "");

@@ -25,6 +25,27 @@ namespace nerfvins::security {
 
 namespace pb = ::nerfvins::v1;
 
+#if defined(__has_feature)
+#if __has_feature(address_sanitizer) || __has_feature(thread_sanitizer)
+#define NV_SECURITY_SANITIZED 1
+#endif
+#endif
+#if defined(__SANITIZE_ADDRESS__) || defined(__SANITIZE_THREAD__)
+#define NV_SECURITY_SANITIZED 1
+#endif
+
+/// True in an ASan or TSan build (the server under test is built with the same
+/// flags). Their allocators keep freed memory (ASan's quarantine holds 256 MiB
+/// by default) and add shadow memory, so a sanitized server's RSS climbs by
+/// hundreds of MiB before it levels off. The absolute RSS bounds of the probes
+/// are those of a Release server and are checked by the Release suite; under a
+/// sanitizer the probes check memory errors, races and that RSS stops growing.
+#ifdef NV_SECURITY_SANITIZED
+inline constexpr bool kSanitizedBuild = true;
+#else
+inline constexpr bool kSanitizedBuild = false;
+#endif
+
 std::string ServerExe();
 /// The probes run against a server that predates issue 17's config keys.
 bool Legacy();
