@@ -122,10 +122,13 @@ export LSAN_OPTIONS="${LSAN_OPTIONS:-suppressions=$LSAN_SUPP:print_suppressions=
 # takes its two global CPL mutexes in both orders. A report is suppressed
 # when a frame of either access stack lies in one of these libraries (or in
 # gRPC's headers); a race between two of our threads in our own code still
-# fails the job.
+# fails the job. A "thread leak" whose thread gRPC created (libgpr's
+# grpc_core::Thread, e.g. its resolver executor, finished but not joined when
+# a short-lived client such as nerfvins-health-probe exits after a refused
+# connection) is gRPC's; a thread of ours that leaks has no libgpr frame.
 printf '%s\n' "race:libgrpc.so" "race:libgrpc++.so" "race:libgpr.so" "race:libabsl_" \
   "race:/usr/include/grpcpp/" "race:libssl.so" "race:libcrypto.so" "race:libopencv_imgcodecs.so" \
-  "deadlock:libgdal.so" >"$TSAN_SUPP"
+  "deadlock:libgdal.so" "thread:libgpr.so" >"$TSAN_SUPP"
 TSAN_OPTIONS="${TSAN_OPTIONS:-halt_on_error=1:second_deadlock_stack=1:history_size=4}"
 export TSAN_OPTIONS="$TSAN_OPTIONS:suppressions=$TSAN_SUPP"
 
