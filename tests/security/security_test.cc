@@ -353,11 +353,21 @@ TEST(Security, F4_DropOldestKeepsMemoryFlat) {
   const long rss0 = srv.RssKb();
   int written = 0;
   // RSS once a second while the client writes as fast as it can and reads
-  // nothing: after a warm-up (allocator arenas, HTTP/2 buffers) it must be flat.
-  // gRPC's buffers make single samples swing by +-20 MiB on a loaded machine,
-  // so the check compares medians of windows: the second quarter of the run
-  // against the last quarter. A leak of 2 MiB/s (about 80 bytes per dropped
-  // frame at the ~25k frames/s this writes) raises the late median by 16 MiB.
+  // nothing: after a warm-up (allocator arenas, HTTP/2 buffers) it must stop
+  // growing. Two things make a plain "late minus early" test flaky:
+  //  - gRPC's buffers make single samples swing by +-20 MiB on a loaded
+  //    machine, so windows are compared by their medians;
+  //  - the server's RSS can rise once by ~55 MiB well after the warm-up (a
+  //    new allocator arena or a grown HTTP/2 window; seen at t = 9 s in a
+  //    clean-clone CI run: 80 .. 86 then 148 165 153 .. 132 MiB) and then stay
+  //    flat. That is bounded memory, not a leak.
+  // A leak grows steadily, so it raises the median of each window over the one
+  // before it; a one-off step raises only one of them. The last three quarters
+  // of the run are cut into three windows W1 W2 W3 and the check is
+  //   min(med(W2) - med(W1), med(W3) - med(W2)) < tolerance,
+  // with the absolute peak bounded separately. The windows' centres are 6 s
+  // apart, so a 16 MiB tolerance catches a leak of 2.7 MiB/s (about 110 bytes
+  // per dropped frame at the ~25k frames/s this writes).
   std::vector<long> rss;
   std::atomic<bool> sampling{true};
   std::thread sampler([&] {
@@ -366,7 +376,7 @@ TEST(Security, F4_DropOldestKeepsMemoryFlat) {
       rss.push_back(srv.RssKb());
     }
   });
-  const double seconds = 16.0;
+  const double seconds = 24.0;
   NeverRead(srv.address(), seconds, &written);
   sampling = false;
   sampler.join();
@@ -374,25 +384,26 @@ TEST(Security, F4_DropOldestKeepsMemoryFlat) {
   for (long r : rss) trace += std::to_string(r / 1024) + " ";
   std::printf("drop_oldest non-reader: %d frames in %.0f s; RSS %.1f MiB at start, then (MiB) %s\n",
               written, seconds, rss0 / 1024.0, trace.c_str());
-  ASSERT_GE(rss.size(), 14u);
+  ASSERT_GE(rss.size(), 20u);
   auto median = [&](size_t begin, size_t end) {
     std::vector<long> w(rss.begin() + begin, rss.begin() + end);
     std::sort(w.begin(), w.end());
     return w.size() % 2 ? w[w.size() / 2] : (w[w.size() / 2 - 1] + w[w.size() / 2]) / 2;
   };
   const size_t n = rss.size();
-  const long early = median(n / 4, n / 2), late = median(3 * n / 4, n);
+  const long w1 = median(n / 4, n / 2), w2 = median(n / 2, 3 * n / 4), w3 = median(3 * n / 4, n);
   if (kSanitizedBuild)
     std::printf("sanitized build: the RSS bound (128 MiB) is checked by the Release suite\n");
   else
-    EXPECT_LT(*std::max_element(rss.begin(), rss.end()) - rss0, 128 * 1024);
+    EXPECT_LT(*std::max_element(rss.begin(), rss.end()) - rss0, 128 * 1024)
+        << "samples (MiB) " << trace;
   // Under a sanitizer the allocator's recycling of its quarantine and caches
   // creeps by up to ~15 MiB over such a run (measured under ASan: medians
   // 458 -> 471 MiB), so the tolerance there is 48 MiB; Release keeps 16.
   const long tolerance_kb = (kSanitizedBuild ? 48 : 16) * 1024;
-  EXPECT_LT(late - early, tolerance_kb)
-      << "memory kept growing: median " << early / 1024 << " MiB in the second quarter, "
-      << late / 1024 << " MiB in the last; samples (MiB) " << trace;
+  EXPECT_LT(std::min(w2 - w1, w3 - w2), tolerance_kb)
+      << "memory kept growing: window medians " << w1 / 1024 << " -> " << w2 / 1024 << " -> "
+      << w3 / 1024 << " MiB; samples (MiB) " << trace;
   EXPECT_EQ(side.Finish(), "");
 }
 
