@@ -83,7 +83,7 @@ SAN_COMMON="-O1 -gline-tables-only -fno-omit-frame-pointer"
 # puts its static sanitizer runtime into executables only, so every target
 # links the shared runtime (-shared-libsan: one runtime for the executable and
 # the plugins it dlopens), found through an rpath to clang's runtime folder.
-ASAN_COMPILE="$SAN_COMMON -fsanitize=address,undefined -fno-sanitize-recover=undefined -fsanitize=fuzzer-no-link"
+ASAN_COMPILE="$SAN_COMMON -fsanitize=address,undefined -fno-sanitize-recover=undefined -fsanitize=fuzzer-no-link -fsanitize-coverage-ignorelist=$ROOT/tools/scripts/fuzz_coverage_ignorelist.txt"
 TSAN_COMPILE="$SAN_COMMON -fsanitize=thread"
 # TSan: clang 14's shared TSan runtime crashes at start-up (x86-64, Debian
 # 12), so TSan keeps the static runtime in the executables and the plugins

@@ -34,7 +34,7 @@ JOBS="${JOBS:-2}"
 # them equal), so either script can configure a folder the other one reuses.
 # (The shared sanitizer runtime, because the plugins are linked with
 # -Wl,--no-undefined; see ci_sanitizers.sh.)
-SAN_COMPILE="-O1 -gline-tables-only -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined -fsanitize=fuzzer-no-link"
+SAN_COMPILE="-O1 -gline-tables-only -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined -fsanitize=fuzzer-no-link -fsanitize-coverage-ignorelist=$ROOT/tools/scripts/fuzz_coverage_ignorelist.txt"
 
 if ! command -v clang++ >/dev/null; then
   echo "fuzz_service.sh: clang++ not found (apt-get install clang libclang-rt-14-dev)" >&2
