@@ -16,3 +16,10 @@ map:
   sigma_align_pos_m: 0.0
   mode: bearing
   synchronous: false
+  # Match noise and the track association (server/estimator/README.md, "Map-match
+  # noise, gating and the KLT offset"); the defaults, spelled out:
+  track_association_px: 2.0     # a live keypoint this near a KLT feature joins its track
+  move_onto_track: true         # ...and the rendered coordinate is shifted onto that feature
+  track_offset_rel_sigma: 0.1   # noise of that shift, relative to its length
+  keypoint_scale_noise: true    # sigma_px times the keypoint's detection scale
+  live_sigma_px: 0.0            # 0: the live keypoint's own sigma (above); > 0: fixed, px

@@ -36,6 +36,7 @@ nerfvins_add_test(estimator_measurement_test SOURCES measurement_test.cc DEPS Ne
 nerfvins_add_test(estimator_feature_update_test SOURCES feature_update_test.cc DEPS NerfVins::estimator)
 nerfvins_add_test(estimator_triangulation_test SOURCES triangulation_test.cc DEPS NerfVins::estimator)
 nerfvins_add_test(estimator_map_update_test SOURCES map_update_test.cc DEPS NerfVins::estimator)
+nerfvins_add_test(estimator_msckf_update_test SOURCES msckf_update_test.cc DEPS NerfVins::estimator)
 # Synthetic data (no images) shared by the estimator's tests and benchmarks.
 nerfvins_add_library(estimator_synthetic SOURCES synthetic.cc PUBLIC_DEPS NerfVins::estimator)
 nerfvins_add_test(estimator_options_test SOURCES options_test.cc DEPS NerfVins::estimator)

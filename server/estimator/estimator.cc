@@ -579,6 +579,7 @@ Result<ImageReport> Estimator::ProcessFrame(int64_t t_cam, const StageTimings& t
   out.features.msckf_used = mstats.used;
   out.features.msckf_rows = mstats.rows;
   out.features.chi2_rejected = mstats.chi2_rejected + sstats.rejected;
+  out.features.map_views_rejected = mstats.fixed_views_rejected;
   out.features.slam_updated = sstats.updated;
   out.features.slam_initialized = sstats.initialized;
   t_start.Record(&StageTimes::total, &out.timings);
@@ -661,6 +662,7 @@ Result<MapUpdateReport> Estimator::ApplyMapMeasurements(int64_t clone_t_ns,
 
 MapUpdateReport Estimator::FuseMapMeasurements(int64_t clone_t_ns, const MapMeasurements& m) {
   MapUpdateReport rep;
+  rep.moved_onto_track = m.moved_onto_track;
   if (!m.bearings.empty()) {
     Status s = MapUpdater::UpdateBearings(&state_, clone_t_ns, m.bearings, *database_, &msckf_,
                                           &slam_, &pending_fixed_, &rep);

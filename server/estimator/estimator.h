@@ -83,7 +83,10 @@ struct FeatureCounts {
   int msckf_used = 0;        ///< tracks that entered it
   int msckf_rows = 0;        ///< rows after nullspace projection
   int chi2_rejected = 0;     ///< MSCKF + SLAM observations rejected by the gate
-  int slam = 0;              ///< SLAM features in the state after this image
+  /// Map views left out of a KLT track by the per-view gate (the track was
+  /// used with the rest; MsckfUpdater::ProcessTrack).
+  int map_views_rejected = 0;
+  int slam = 0;  ///< SLAM features in the state after this image
   int slam_updated = 0;
   int slam_initialized = 0;
   int clones = 0;

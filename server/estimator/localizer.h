@@ -38,7 +38,8 @@ namespace nerfvins::estimator {
 /// matcher: {...}, epipolar: {...}, ransac_fallback, ransac: {...},
 /// min_inliers, sigma_px, sigma_align_rot_deg, sigma_align_pos_m,
 /// nominal_depth_m, mode, sigma_depth_rel, track_association_px,
-/// synchronous}`); each key belongs to one of the parts below.
+/// track_offset_rel_sigma, move_onto_track, live_sigma_px,
+/// keypoint_scale_noise, synchronous}`); each key belongs to one of the parts below.
 struct MapPipelineOptions {
   /// Submit a render for every n-th image at most (1 = every image when the
   /// renderer keeps up; later images replace an unstarted job). Range >= 1.

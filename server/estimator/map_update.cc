@@ -39,6 +39,11 @@ Status MapUpdateOptions::Validate(const std::string& p) const {
       CheckRange(sigma_depth_rel > 0, p + ".sigma_depth_rel", "> 0", sigma_depth_rel));
   NV_RETURN_IF_ERROR(CheckRange(track_association_px > 0, p + ".track_association_px", "> 0",
                                 track_association_px));
+  NV_RETURN_IF_ERROR(CheckRange(track_offset_rel_sigma >= 0 && track_offset_rel_sigma <= 1,
+                                p + ".track_offset_rel_sigma", "in [0, 1]",
+                                track_offset_rel_sigma));
+  NV_RETURN_IF_ERROR(CheckRange(live_sigma_px >= 0 && live_sigma_px <= 1000, p + ".live_sigma_px",
+                                "in [0, 1000]", live_sigma_px));
   return Status::Ok();
 }
 
@@ -54,6 +59,10 @@ Status ReadMapUpdateOptions(YamlReader* r, MapUpdateOptions* o) {
   o->mode = *m;
   NV_RETURN_IF_ERROR(r->Get("sigma_depth_rel", &o->sigma_depth_rel));
   NV_RETURN_IF_ERROR(r->Get("track_association_px", &o->track_association_px));
+  NV_RETURN_IF_ERROR(r->Get("track_offset_rel_sigma", &o->track_offset_rel_sigma));
+  NV_RETURN_IF_ERROR(r->Get("move_onto_track", &o->move_onto_track));
+  NV_RETURN_IF_ERROR(r->Get("live_sigma_px", &o->live_sigma_px));
+  NV_RETURN_IF_ERROR(r->Get("keypoint_scale_noise", &o->keypoint_scale_noise));
   return Status::Ok();
 }
 
@@ -116,7 +125,7 @@ TrackAssociator::TrackAssociator(const std::vector<ActiveFeature>& features, dou
   std::sort(by_u_.begin(), by_u_.end());
 }
 
-FeatureId TrackAssociator::Nearest(const Vec2& uv) const {
+const ActiveFeature* TrackAssociator::NearestFeature(const Vec2& uv) const {
   auto it = std::lower_bound(by_u_.begin(), by_u_.end(),
                              std::make_pair(uv.x() - window_, std::numeric_limits<int>::min()));
   int best_index = -1;
@@ -129,7 +138,12 @@ FeatureId TrackAssociator::Nearest(const Vec2& uv) const {
       best_index = it->second;
     }
   }
-  return best_index < 0 ? 0 : features_[best_index].id;
+  return best_index < 0 ? nullptr : &features_[best_index];
+}
+
+FeatureId TrackAssociator::Nearest(const Vec2& uv) const {
+  const ActiveFeature* f = NearestFeature(uv);
+  return f ? f->id : 0;
 }
 
 MapMeasurements MapUpdater::Model(const MapObservations& obs,
@@ -144,15 +158,25 @@ MapMeasurements MapUpdater::Model(const MapObservations& obs,
   const double f_live_px = 0.5 * (live_camera_.fx() + live_camera_.fy());
   const TrackAssociator tracks_near(tracks,
                                     options_.track_association_px * options_.track_association_px);
+  // A keypoint's detection scale, clamped to [1, 16] (a malformed size from
+  // a plugin must not make a measurement free or worthless).
+  const bool by_scale = options_.keypoint_scale_noise;
+  const auto scale = [by_scale](double s) {
+    return by_scale && std::isfinite(s) ? std::clamp(s, 1.0, 16.0) : 1.0;
+  };
   for (const MapMatch& m : obs.matches) {
     if (!m.uv_live.allFinite() || !m.xy_live.allFinite() || !m.z_rendered.allFinite()) continue;
-    const Vec2& xy_live = m.xy_live;
-    const Vec2& z = m.z_rendered;
+    Vec2 xy_live = m.xy_live;
+    Vec2 z = m.z_rendered;
+    const double sigma_live_px = options_.live_sigma_px > 0
+                                     ? options_.live_sigma_px
+                                     : options_.sigma_px * scale(m.live_scale);
+    const double sigma_rend_px = options_.sigma_px * scale(m.rendered_scale);
     const bool has_depth = std::isfinite(m.depth_m) && m.depth_m > 0;
     const double d_world = has_depth ? m.depth_m : options_.nominal_depth_m;
-    const Vec3 p_r = d_world * Vec3(z.x(), z.y(), 1.0);
 
     if (options_.mode == MapUpdateMode::kBearingDepth && has_depth) {
+      const Vec3 p_r = d_world * Vec3(z.x(), z.y(), 1.0);
       MapPoint po;
       po.p_world = obs.T_world_rendered * p_r;
       // Depth noise along the ray plus the alignment and pixel noise.
@@ -162,21 +186,37 @@ MapMeasurements MapUpdater::Model(const MapObservations& obs,
       po.cov_p_world = R_wr * (sd * sd * ray * ray.transpose()) * R_wr.transpose() +
                        Mat3::Identity() * (sigma_pos * sigma_pos + 1e-8) +
                        Mat3::Identity() * std::pow(sigma_rot * d_world, 2) +
-                       Mat3::Identity() * std::pow(options_.sigma_px / f_rend_px * d_world, 2);
+                       Mat3::Identity() * std::pow(sigma_rend_px / f_rend_px * d_world, 2);
       po.live_xy = xy_live;
-      po.cov_xy = Mat2::Identity() * std::pow(options_.sigma_px / f_live_px, 2);
+      po.cov_xy = Mat2::Identity() * std::pow(sigma_live_px / f_live_px, 2);
       out.points.push_back(po);
       continue;
     }
 
     MapBearing b;
+    double offset_var = 0.0;  // normalized units^2
+    if (const ActiveFeature* f = tracks_near.NearestFeature(m.uv_live)) {
+      b.feature_id = f->id;
+      // Move the match onto the KLT feature (see track_offset_rel_sigma).
+      Vec2 xy_klt;
+      if (options_.move_onto_track && f->uv != m.uv_live &&
+          live_camera_.UndistortToNormalized(f->uv, &xy_klt) && xy_klt.allFinite()) {
+        const Vec2 d = xy_klt - xy_live;
+        z += d;
+        xy_live = xy_klt;
+        offset_var = std::pow(options_.track_offset_rel_sigma * d.norm(), 2);
+        ++out.moved_onto_track;
+      }
+    }
+    const Vec3 p_r = d_world * Vec3(z.x(), z.y(), 1.0);
     b.view.T_world_cam = obs.T_world_rendered;
     b.view.z = z;
     b.view.cov =
-        MapBearingNoise(p_r, R_rendered_world, options_.sigma_px / f_rend_px, sigma_rot, sigma_pos);
+        MapBearingNoise(p_r, R_rendered_world, sigma_rend_px / f_rend_px, sigma_rot, sigma_pos) +
+        Mat2::Identity() * offset_var;
     b.live_xy = xy_live;
     b.has_live_xy = true;
-    b.feature_id = tracks_near.Nearest(m.uv_live);
+    b.live_sigma_xy = Vec2(sigma_live_px / live_camera_.fx(), sigma_live_px / live_camera_.fy());
     out.bearings.push_back(b);
   }
   return out;
@@ -187,10 +227,12 @@ Status MapUpdater::Validate(const MapMeasurements& m) {
     const MapBearing& o = m.bearings[i];
     Mat2 W;
     if (!o.view.z.allFinite() || !o.view.T_world_cam.matrix().allFinite() ||
-        !WhiteningOf(o.view.cov, &W) || (o.has_live_xy && !o.live_xy.allFinite())) {
+        !WhiteningOf(o.view.cov, &W) || (o.has_live_xy && !o.live_xy.allFinite()) ||
+        !(o.live_sigma_xy.minCoeff() > 0) || !o.live_sigma_xy.allFinite()) {
       return InvalidArgumentError(
           "map bearing " + std::to_string(i) +
-          ": non-finite values or a covariance that is not positive definite");
+          ": non-finite values, a covariance that is not positive definite or a live sigma "
+          "that is not positive");
     }
   }
   for (size_t i = 0; i < m.points.size(); ++i) {
@@ -215,6 +257,7 @@ Status MapUpdater::UpdateBearings(State* state, int64_t clone_t_ns,
   // the latest first, then by increasing key.
   struct Point {
     Vec2 live_xy;
+    Vec2 live_sigma_xy;
     std::vector<FixedPoseObservation> views;
   };
   std::vector<const MapBearing*> singles;
@@ -236,6 +279,7 @@ Status MapUpdater::UpdateBearings(State* state, int64_t clone_t_ns,
     if (o.point_key > 0) {
       Point& p = keyed[o.point_key];
       p.live_xy = o.live_xy;
+      p.live_sigma_xy = o.live_sigma_xy;
       p.views.push_back(o.view);
     } else {
       singles.push_back(&o);
@@ -253,12 +297,18 @@ Status MapUpdater::UpdateBearings(State* state, int64_t clone_t_ns,
     FeatureTrack track;  // one observation: the live image at the clone
     track.observations.resize(1);
     track.observations[0].t_ns = clone_t_ns;
-    auto use = [&](const Vec2& live_xy, const std::vector<FixedPoseObservation>& views) {
+    // The live observation is a keypoint of the matcher, not a KLT feature:
+    // it is whitened with its own noise (MapBearing::live_sigma_xy).
+    LinearizationOptions lin = msckf->linearization();
+    lin.drift_sigma = Vec2::Zero();
+    auto use = [&](const Vec2& live_xy, const Vec2& live_sigma_xy,
+                   const std::vector<FixedPoseObservation>& views) {
       track.observations[0].xy = live_xy;
+      lin.sigma = live_sigma_xy;
       FeatureSystem sys;
       Vec3 pw;
       MsckfStats ms;
-      if (msckf->ProcessTrack(*state, track, views, &sys, &pw, &ms)) {
+      if (msckf->ProcessTrack(*state, track, views, &sys, &pw, &ms, &lin)) {
         systems.push_back(std::move(sys));
         ++rep->immediate_used;
       } else {
@@ -268,9 +318,9 @@ Status MapUpdater::UpdateBearings(State* state, int64_t clone_t_ns,
     std::vector<FixedPoseObservation> one(1);
     for (auto it = singles.rbegin(); it != singles.rend(); ++it) {
       one[0] = (*it)->view;
-      use((*it)->live_xy, one);
+      use((*it)->live_xy, (*it)->live_sigma_xy, one);
     }
-    for (const auto& [key, p] : keyed) use(p.live_xy, p.views);
+    for (const auto& [key, p] : keyed) use(p.live_xy, p.live_sigma_xy, p.views);
     if (!systems.empty()) {
       StackedSystem s = StackSystems(systems);
       CompressMeasurements(&s.H, &s.r);

@@ -78,7 +78,11 @@ Result<MapUpdateMode> ParseMapUpdateMode(const std::string& name);
 /// The measurement keys of a preset's `map:` section (the render + match keys
 /// are the worker's, map/map_worker.h; the session keys the localizer's).
 struct MapUpdateOptions {
-  /// Pixel noise of a matched keypoint, per axis, in each image. > 0.
+  /// Pixel noise of a matched keypoint of the finest detection scale, per
+  /// axis, in each image. A keypoint detected at a coarser scale s (its size
+  /// over the smallest keypoint size of its image, MapMatch::live_scale /
+  /// rendered_scale) has sigma_px * s: the live keypoint's own error, not the
+  /// KLT tracks' msckf.pixel_sigma. > 0.
   double sigma_px = 1.5;
   /// Uncertainty of T_map_world (paper eq. 9), per axis: rotation in degrees
   /// and position in world metres. >= 0.
@@ -95,6 +99,24 @@ struct MapUpdateOptions {
   /// A live keypoint within this many pixels of a KLT feature at the clone
   /// belongs to that track. > 0.
   double track_association_px = 2.0;
+  /// A match attached to a KLT track is moved onto the track: the rendered
+  /// coordinate is shifted by the offset d = xy_klt - xy_live between the
+  /// KLT feature and the live keypoint (the rendered view is ~10 cm beside
+  /// the live camera with the same orientation, so the live-to-rendered map
+  /// is the identity up to O(baseline / depth)). The error of that transfer
+  /// enters the view's noise as (track_offset_rel_sigma |d|)^2 I. [0, 1].
+  double track_offset_rel_sigma = 0.1;
+  /// Move matches onto their KLT feature as above. false: the rendered view
+  /// keeps the live keypoint's coordinate (the behaviour before issue 13).
+  bool move_onto_track = true;
+  /// Noise of the live keypoint of a match used at once (no live track),
+  /// px: 0 (default) = its own, sigma_px times its detection scale; > 0 = this
+  /// fixed value (e.g. msckf.pixel_sigma, the behaviour before issue 13).
+  /// [0, 1000].
+  double live_sigma_px = 0.0;
+  /// A keypoint's sigma grows with its detection scale (sigma_px * scale, in
+  /// both images). false: sigma_px for every keypoint.
+  bool keypoint_scale_noise = true;
 
   /// Errors name "<prefix>.<field>" (prefix "map" in a preset).
   Status Validate(const std::string& prefix = "map") const;
@@ -115,6 +137,10 @@ struct MapMatch {
   /// Rendered depth (z of the point in the rendered camera), world metres;
   /// <= 0 or not finite: none.
   double depth_m = 0.0;
+  /// Detection scale of each keypoint: its size over the smallest keypoint
+  /// size in its image (1 = the finest scale; ORB: 1.2^octave). >= 1.
+  double live_scale = 1.0;
+  double rendered_scale = 1.0;
 };
 
 /// The input of the map update: the map worker's result for one clone.
@@ -136,6 +162,10 @@ struct MapBearing {
   /// coordinate and the rendered view(s) of the same point.
   Vec2 live_xy = Vec2::Zero();
   bool has_live_xy = false;
+  /// Noise of live_xy, per axis, normalized units (the live keypoint's own
+  /// error, or the KLT feature's position when the match was moved onto a
+  /// track; used when the point is used at once).
+  Vec2 live_sigma_xy = Vec2(1.0 / 400.0, 1.0 / 400.0);
   /// Bearings of the same point without a track share this key (> 0) to be
   /// triangulated together; 0 = a point of its own.
   int point_key = 0;
@@ -156,17 +186,19 @@ struct MapPoint {
 struct MapMeasurements {
   std::vector<MapBearing> bearings;
   std::vector<MapPoint> points;
+  int moved_onto_track = 0;  ///< bearings shifted onto their KLT feature (Model)
 };
 
 /// What a map update did.
 struct MapUpdateReport {
-  int bearings = 0;        ///< bearings offered
-  int attached = 0;        ///< views kept for a live track's MSCKF update
-  int slam_applied = 0;    ///< views applied to SLAM features
-  int immediate_used = 0;  ///< bearing points used at once
-  int rejected = 0;        ///< bearings: failed triangulation or the chi^2 gate
-  int dropped = 0;         ///< bearings with no live track and no live coordinate
-  int points = 0;          ///< 2D-3D constraints offered
+  int bearings = 0;          ///< bearings offered
+  int attached = 0;          ///< views kept for a live track's MSCKF update
+  int slam_applied = 0;      ///< views applied to SLAM features
+  int immediate_used = 0;    ///< bearing points used at once
+  int rejected = 0;          ///< bearings: failed triangulation or the chi^2 gate
+  int moved_onto_track = 0;  ///< bearings whose match was shifted onto its KLT feature
+  int dropped = 0;           ///< bearings with no live track and no live coordinate
+  int points = 0;            ///< 2D-3D constraints offered
   int points_used = 0;
   int points_rejected = 0;  ///< behind the camera or the chi^2 gate
   /// Each part (bearings, 2D-3D) that was offered and reached the filter.
@@ -206,6 +238,8 @@ class TrackAssociator {
  public:
   TrackAssociator(const std::vector<ActiveFeature>& features, double radius2_px);
   FeatureId Nearest(const Vec2& uv) const;
+  /// The nearest feature itself; null when none.
+  const ActiveFeature* NearestFeature(const Vec2& uv) const;
 
  private:
   const std::vector<ActiveFeature>& features_;

@@ -163,12 +163,13 @@ TEST_F(MapModelTest, BearingsOfTheRenderedViewJoinTheNearestTrack) {
   MapUpdateOptions o;
   o.sigma_px = 2.0;
   const MapUpdater updater(o, live_);
-  // A KLT feature 1 px from the first match, one 3 px from the second (too far).
-  const std::vector<ActiveFeature> tracks = {{7, obs_.matches[0].uv_live + Vec2(1.0, 0.0)},
+  // A KLT feature at the first match's pixel, one 3 px from the second (too far).
+  const std::vector<ActiveFeature> tracks = {{7, obs_.matches[0].uv_live},
                                              {8, obs_.matches[1].uv_live + Vec2(0, 3.0)}};
   const MapMeasurements m = updater.Model(obs_, tracks);
   ASSERT_EQ(m.bearings.size(), 3u);
   EXPECT_TRUE(m.points.empty()) << "mode bearing";
+  EXPECT_EQ(m.moved_onto_track, 0) << "the feature is exactly at the keypoint";
   for (size_t i = 0; i < 3; ++i) {
     const MapBearing& b = m.bearings[i];
     Vec2 z;
@@ -180,11 +181,75 @@ TEST_F(MapModelTest, BearingsOfTheRenderedViewJoinTheNearestTrack) {
     EXPECT_TRUE(b.view.T_world_cam.isApprox(obs_.T_world_rendered));
     // No alignment sigma: the pixel noise of the rendered camera alone.
     EXPECT_MATRIX_NEAR(b.view.cov, Mat2(Mat2::Identity() * std::pow(2.0 / 216.0, 2)), 1e-18);
+    // The live keypoint's own noise (finest scale): sigma_px, not the KLT's.
+    EXPECT_MATRIX_NEAR(b.live_sigma_xy, Vec2(2.0 / 215.0, 2.0 / 214.0), 1e-15);
   }
   EXPECT_EQ(m.bearings[0].feature_id, 7u);
   EXPECT_EQ(m.bearings[1].feature_id, 0u);
   EXPECT_EQ(m.bearings[2].feature_id, 0u);
   EXPECT_TRUE(MapUpdater::Validate(m).ok());
+}
+
+TEST_F(MapModelTest, AMatchNearAKltFeatureIsMovedOntoIt) {
+  MapUpdateOptions o;
+  o.sigma_px = 2.0;
+  const MapUpdater updater(o, live_);
+  // The KLT feature of the same surface 1.5 px from the ORB keypoint (the
+  // detectors disagree): the rendered view must observe the KLT point.
+  const Vec2 uv_klt = obs_.matches[0].uv_live + Vec2(1.2, -0.9);
+  const MapMeasurements m = updater.Model(obs_, {{7, uv_klt}});
+  ASSERT_EQ(m.bearings.size(), 3u);
+  EXPECT_EQ(m.moved_onto_track, 1);
+  const MapBearing& b = m.bearings[0];
+  EXPECT_EQ(b.feature_id, 7u);
+  Vec2 xy_klt;
+  ASSERT_TRUE(live_.UndistortToNormalized(uv_klt, &xy_klt));
+  EXPECT_MATRIX_NEAR(b.live_xy, xy_klt, 1e-12);
+  const Vec2 d = xy_klt - obs_.matches[0].xy_live;
+  EXPECT_MATRIX_NEAR(b.view.z, Vec2(obs_.matches[0].z_rendered + d), 1e-12);
+  EXPECT_MATRIX_NEAR(
+      b.view.cov, Mat2(Mat2::Identity() * (std::pow(2.0 / 216.0, 2) + std::pow(0.1 * d.norm(), 2))),
+      1e-18);
+  // Physically: the KLT feature's own scene point (the surface at the same
+  // depth along its ray) seen from the rendered camera. The shifted view is
+  // within the transfer error it is charged with, and far better than the
+  // unshifted one.
+  const Vec3 p_live_klt =
+      (T_world_live_.inverse() * points_[0]).z() * Vec3(xy_klt.x(), xy_klt.y(), 1);
+  Vec2 z_true;
+  ASSERT_TRUE(MapBearingModel(obs_.T_world_rendered, T_world_live_ * p_live_klt, &z_true));
+  EXPECT_LT((b.view.z - z_true).norm(), 0.1 * d.norm());
+  EXPECT_LT((b.view.z - z_true).norm(), 0.1 * (obs_.matches[0].z_rendered - z_true).norm());
+  // With a zero transfer sigma only the shift remains.
+  o.track_offset_rel_sigma = 0.0;
+  const MapMeasurements m0 = MapUpdater(o, live_).Model(obs_, {{7, uv_klt}});
+  EXPECT_MATRIX_NEAR(m0.bearings[0].view.cov, Mat2(Mat2::Identity() * std::pow(2.0 / 216.0, 2)),
+                     1e-18);
+}
+
+TEST_F(MapModelTest, AKeypointOfACoarserScaleIsNoisier) {
+  MapUpdateOptions o;
+  o.sigma_px = 1.5;
+  const MapUpdater updater(o, live_);
+  obs_.matches[0].live_scale = 1.2 * 1.2;  // ORB octave 2
+  obs_.matches[0].rendered_scale = 2.0;
+  obs_.matches[1].live_scale = 0.5;  // below the finest scale: clamped to 1
+  obs_.matches[2].rendered_scale = std::numeric_limits<double>::quiet_NaN();  // taken as 1
+  const MapMeasurements m = updater.Model(obs_, {});
+  ASSERT_EQ(m.bearings.size(), 3u);
+  EXPECT_MATRIX_NEAR(m.bearings[0].live_sigma_xy, Vec2(1.44 * 1.5 / 215.0, 1.44 * 1.5 / 214.0),
+                     1e-15);
+  EXPECT_MATRIX_NEAR(m.bearings[0].view.cov, Mat2(Mat2::Identity() * std::pow(3.0 / 216.0, 2)),
+                     1e-18);
+  EXPECT_MATRIX_NEAR(m.bearings[1].live_sigma_xy, Vec2(1.5 / 215.0, 1.5 / 214.0), 1e-15);
+  EXPECT_MATRIX_NEAR(m.bearings[2].view.cov, Mat2(Mat2::Identity() * std::pow(1.5 / 216.0, 2)),
+                     1e-18);
+  // bearing_depth: the live keypoint's noise is the 2D-3D pixel noise.
+  o.mode = MapUpdateMode::kBearingDepth;
+  const MapMeasurements md = MapUpdater(o, live_).Model(obs_, {});
+  ASSERT_EQ(md.points.size(), 3u);
+  EXPECT_MATRIX_NEAR(md.points[0].cov_xy, Mat2(Mat2::Identity() * std::pow(1.44 * 1.5 / 214.5, 2)),
+                     1e-18);
 }
 
 TEST_F(MapModelTest, AlignmentNoiseIsEvaluatedAtTheRenderedDepthOrTheNominalOne) {
@@ -256,6 +321,9 @@ TEST(MapUpdateOptionsTest, ValidationNamesTheKey) {
   o = MapUpdateOptions();
   o.sigma_align_rot_deg = -1;
   EXPECT_NE(o.Validate("m").message().find("m.sigma_align_rot_deg"), std::string::npos);
+  o = MapUpdateOptions();
+  o.track_offset_rel_sigma = 1.5;
+  EXPECT_NE(o.Validate("map").message().find("map.track_offset_rel_sigma"), std::string::npos);
   EXPECT_EQ(ParseMapUpdateMode("bearing_depth").value(), MapUpdateMode::kBearingDepth);
   EXPECT_FALSE(ParseMapUpdateMode("depth").ok());
   EXPECT_STREQ(MapUpdateModeName(MapUpdateMode::kBearing), "bearing");

@@ -1,5 +1,7 @@
 #include "server/estimator/msckf_update.h"
 
+#include <cmath>
+#include <limits>
 #include <sstream>
 
 namespace nerfvins::estimator {
@@ -28,9 +30,11 @@ std::vector<TriangulationView> MsckfUpdater::ViewsOf(
   return TriangulationViewsOf(state, track, fixed, lin_.sigma, lin_.drift_sigma);
 }
 
-bool MsckfUpdater::ProcessTrack(const State& state, const FeatureTrack& track,
-                                const std::vector<FixedPoseObservation>& fixed,
-                                FeatureSystem* system, Vec3* p_world, MsckfStats* stats) {
+MsckfUpdater::Try MsckfUpdater::TryTrack(const State& state, const FeatureTrack& track,
+                                         const std::vector<FixedPoseObservation>& fixed,
+                                         const LinearizationOptions& lin, FeatureSystem* system,
+                                         Vec3* p_world, double* d2_over_threshold,
+                                         MsckfStats* stats) {
   int n_clone = 0;
   for (const FeatureObservation& o : track.observations)
     if (state.clones.count(o.t_ns)) ++n_clone;
@@ -38,35 +42,84 @@ bool MsckfUpdater::ProcessTrack(const State& state, const FeatureTrack& track,
                       (n_clone >= 1 && !fixed.empty() && n_clone + fixed.size() >= 2);
   if (!enough) {
     ++stats->too_short;
-    return false;
+    return Try::kUnusable;
   }
   const std::vector<TriangulationView> views = ViewsOf(state, track, fixed);
   const TriangulationResult tri = Triangulate(views, options_.triangulation);
   if (!tri.ok()) {
     ++stats->triangulation_failed;
     stats->last_triangulation_failure = tri.message;
-    return false;
+    return Try::kUnusable;
   }
-  if (!BuildPointSystem(state, track.observations, fixed, tri.p_world, lin_, system).ok()) {
+  *system = FeatureSystem();
+  if (!BuildPointSystem(state, track.observations, fixed, tri.p_world, lin, system).ok()) {
     ++stats->triangulation_failed;
     stats->last_triangulation_failure = "point behind a camera at the linearization point";
-    return false;
+    return Try::kUnusable;
   }
   const int fixed_rows = system->num_fixed_rows;
   NullspaceProject(&system->H_f, &system->H_x, &system->r);
-  if (fixed_rows == 0) EnforceGaugeNullspace(state, system->vars, lin_, &system->H_x);
+  if (fixed_rows == 0) EnforceGaugeNullspace(state, system->vars, lin, &system->H_x);
   if (system->r.size() == 0) {
     ++stats->too_short;
-    return false;
+    return Try::kUnusable;
   }
   const double d2 = WhitenedMahalanobis(state, system->vars, system->H_x, system->r);
-  if (!(d2 <= Chi2Threshold(static_cast<int>(system->r.size())))) {
-    ++stats->chi2_rejected;
-    return false;
-  }
+  const double threshold = Chi2Threshold(static_cast<int>(system->r.size()));
+  *d2_over_threshold = std::isfinite(d2) ? d2 / threshold : std::numeric_limits<double>::infinity();
+  if (!(d2 <= threshold)) return Try::kChi2;
   stats->fixed_rows += fixed_rows;
   *p_world = tri.p_world;
-  return true;
+  return Try::kUsed;
+}
+
+bool MsckfUpdater::ProcessTrack(const State& state, const FeatureTrack& track,
+                                const std::vector<FixedPoseObservation>& fixed,
+                                FeatureSystem* system, Vec3* p_world, MsckfStats* stats,
+                                const LinearizationOptions* lin_override) {
+  const LinearizationOptions& lin = lin_override ? *lin_override : lin_;
+  double ratio = 0;
+  Try t = TryTrack(state, track, fixed, lin, system, p_world, &ratio, stats);
+  if (t == Try::kUsed) return true;
+  if (t == Try::kUnusable || fixed.empty() || !options_.per_view_gate) {
+    if (t == Try::kChi2) ++stats->chi2_rejected;
+    return false;
+  }
+  // The per-view gate (see the header). The counters of the tries that fail
+  // are not the track's: they are kept apart and dropped.
+  std::vector<FixedPoseObservation> kept = fixed;
+  MsckfStats scratch;
+  int left_out = 0;
+  while (!kept.empty()) {
+    int best = -1;
+    double best_ratio = std::numeric_limits<double>::infinity();
+    for (size_t j = 0; j < kept.size(); ++j) {
+      std::vector<FixedPoseObservation> without = kept;
+      without.erase(without.begin() + static_cast<std::ptrdiff_t>(j));
+      FeatureSystem sys;
+      Vec3 p;
+      double r = std::numeric_limits<double>::infinity();
+      const Try tj = TryTrack(state, track, without, lin, &sys, &p, &r, &scratch);
+      if (tj == Try::kUnusable) continue;
+      if (r < best_ratio) {
+        best_ratio = r;
+        best = static_cast<int>(j);
+      }
+    }
+    if (best < 0) break;  // every removal leaves an unusable track
+    kept.erase(kept.begin() + best);
+    ++left_out;
+    if (best_ratio <= 1.0) {
+      // The try above passed with these views: build the track's system.
+      if (TryTrack(state, track, kept, lin, system, p_world, &ratio, stats) == Try::kUsed) {
+        stats->fixed_views_rejected += left_out;
+        return true;
+      }
+      break;
+    }
+  }
+  ++stats->chi2_rejected;
+  return false;
 }
 
 Status MsckfUpdater::Update(State* state, const std::vector<FeatureTrack>& tracks,

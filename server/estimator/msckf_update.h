@@ -36,6 +36,10 @@ struct MsckfOptions {
   double chi2_multiplier = 1.0;
   /// Fewest clone observations of a track used without fixed-pose views. >= 2.
   int min_track_length = 3;
+  /// The per-view gate of ProcessTrack (a bad fixed-pose view is left out of
+  /// a track instead of rejecting the track). false: a track and its views
+  /// pass or fail the chi^2 test together (the behaviour before issue 13).
+  bool per_view_gate = true;
   TriangulationOptions triangulation;
 
   /// Errors name "<prefix>.<field>" (prefix "msckf" in the YAML).
@@ -50,7 +54,10 @@ struct MsckfStats {
   int triangulation_failed = 0;  ///< see last_triangulation_failure
   int chi2_rejected = 0;
   int fixed_rows = 0;  ///< rows from fixed-pose views (before projection)
-  int rows = 0;        ///< stacked rows after nullspace projection
+  /// Fixed-pose views left out of a track by the per-view gate (see
+  /// ProcessTrack); the track was used with the others.
+  int fixed_views_rejected = 0;
+  int rows = 0;  ///< stacked rows after nullspace projection
   std::string last_triangulation_failure;
 };
 
@@ -68,10 +75,18 @@ class MsckfUpdater {
                 const FixedObservationMap* fixed, MsckfStats* stats);
 
   /// Steps 1-4 for one track; false (with the reason counted in stats) if it
-  /// is not usable.
+  /// is not usable. `lin` (default: the updater's) sets the noise of the
+  /// clone observations (the map update's live keypoints differ from KLT).
+  ///
+  /// Per-view gate: when a track with fixed-pose views fails the chi^2 test,
+  /// one bad view (a render with a wrong match) must not reject the track.
+  /// The views are then left out one at a time, greedily, the one whose
+  /// removal gives the smallest d^2 / threshold first, until the rest passes;
+  /// a track whose views all go is used alone if it is long enough
+  /// (min_track_length). Each view left out counts in fixed_views_rejected.
   bool ProcessTrack(const State& state, const FeatureTrack& track,
                     const std::vector<FixedPoseObservation>& fixed, FeatureSystem* system,
-                    Vec3* p_world, MsckfStats* stats);
+                    Vec3* p_world, MsckfStats* stats, const LinearizationOptions* lin = nullptr);
 
   /// The triangulation views of a track (clone stamps only) and fixed views.
   std::vector<TriangulationView> ViewsOf(const State& state, const FeatureTrack& track,
@@ -83,6 +98,12 @@ class MsckfUpdater {
   const LinearizationOptions& linearization() const { return lin_; }
 
  private:
+  /// Outcome of one try of a track with a given set of views.
+  enum class Try { kUsed, kUnusable, kChi2 };
+  Try TryTrack(const State& state, const FeatureTrack& track,
+               const std::vector<FixedPoseObservation>& fixed, const LinearizationOptions& lin,
+               FeatureSystem* system, Vec3* p_world, double* d2_over_threshold, MsckfStats* stats);
+
   MsckfOptions options_;
   LinearizationOptions lin_;
   Chi2Table chi2_;

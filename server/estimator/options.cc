@@ -76,6 +76,7 @@ void VisitFields(V& v, MsckfOptions& o) {
   v("pixel_drift_sigma", &o.pixel_drift_sigma);
   v("chi2_multiplier", &o.chi2_multiplier);
   v("min_track_length", &o.min_track_length);
+  v("per_view_gate", &o.per_view_gate);
   v.Section("triangulation", &o.triangulation);
 }
 template <typename V>

@@ -337,11 +337,25 @@ MapJobResult MapWorker::Run(MapJob job) {
     std::vector<Vec2> uv_live, uv_rend;
     uv_live.reserve(matches->size());
     uv_rend.reserve(matches->size());
+    // Detection scale of a keypoint: its size over the smallest positive
+    // size among its image's keypoints (MapMatch::live_scale).
+    const auto min_size = [](const std::vector<cv::KeyPoint>& kps) {
+      float m = std::numeric_limits<float>::infinity();
+      for (const cv::KeyPoint& k : kps)
+        if (k.size > 0 && k.size < m) m = k.size;
+      return m;
+    };
+    const float min_live = min_size(f_live->keypoints), min_rend = min_size(f_rend->keypoints);
+    const auto rel = [](float size, float smallest) {
+      return size > 0 && std::isfinite(smallest) ? static_cast<double>(size / smallest) : 1.0;
+    };
+    std::vector<Vec2> scales;  // (live, rendered) per match
     for (const DescriptorMatch& m : *matches) {
-      const cv::Point2f& a = f_live->keypoints[m.query].pt;
-      const cv::Point2f& b = f_rend->keypoints[m.train].pt;
-      uv_live.emplace_back(a.x, a.y);
-      uv_rend.emplace_back(b.x, b.y);
+      const cv::KeyPoint& a = f_live->keypoints[m.query];
+      const cv::KeyPoint& b = f_rend->keypoints[m.train];
+      uv_live.emplace_back(a.pt.x, a.pt.y);
+      uv_rend.emplace_back(b.pt.x, b.pt.y);
+      scales.emplace_back(rel(a.size, min_live), rel(b.size, min_rend));
     }
     std::vector<uint8_t> inlier(uv_live.size(), 0);
     int n_in = 0;
@@ -390,6 +404,8 @@ MapJobResult MapWorker::Run(MapJob job) {
       MapMatch m;
       m.uv_live = uv_live[i];
       m.uv_rendered = uv_rend[i];
+      m.live_scale = scales[i].x();
+      m.rendered_scale = scales[i].y();
       if (!calib_.camera.UndistortToNormalized(uv_live[i], &m.xy_live)) continue;
       if (!cam_rendered.UndistortToNormalized(uv_rend[i], &m.z_rendered)) continue;
       double depth = 0.0;
