@@ -253,11 +253,38 @@ TEST(LocalizerTest, BadImagesAreRejectedOnceWithBothSizes) {
   EXPECT_TRUE(Step(&rig, 1, true).ok()) << "the rejected images changed nothing";
 }
 
+TEST(LocalizerTest, TheMapPresetsLoad) {
+  for (const char* name : {"ar_table_map", "ar_table_map_d455"}) {
+    Result<LocalizerOptions> o = LoadLocalizerOptions(testkit::SourceDir() +
+                                                      "/config/estimator/" + name + ".yaml");
+    ASSERT_TRUE(o.ok()) << name << ": " << o.status().ToString();
+    EXPECT_TRUE(o->Validate().ok()) << name;
+    EXPECT_EQ(o->map.every_n_frames, 3) << name;
+    EXPECT_TRUE(o->map.update.move_onto_track) << name;
+    EXPECT_EQ(o->estimator.state.calibrate_extrinsics, std::string(name) == "ar_table_map_d455")
+        << name;
+  }
+}
+
+TEST(LocalizerTest, TheRealisticWorldPresetIsArTablePlusCalibrationAndNoise) {
+  Result<LocalizerOptions> d455 =
+      LoadLocalizerOptions(testkit::SourceDir() + "/config/estimator/ar_table_d455.yaml");
+  ASSERT_TRUE(d455.ok()) << d455.status().ToString();
+  EXPECT_TRUE(d455->Validate().ok());
+  EXPECT_TRUE(d455->estimator.state.calibrate_extrinsics);
+  EXPECT_TRUE(d455->estimator.state.calibrate_time_offset);
+  EXPECT_DOUBLE_EQ(d455->estimator.propagator.gyro_noise_multiplier, 1.5);
+  EXPECT_DOUBLE_EQ(d455->estimator.propagator.accel_walk_multiplier, 3.0);
+  EXPECT_EQ(d455->estimator.tracker.window_size, 9) << "the rest is ar_table's";
+}
+
 TEST(LocalizerTest, MapOptionsLoadFromTheFlatMapSection) {
   Result<LocalizerOptions> o = LoadLocalizerOptionsFromString(
       "map:\n  baseline_m: 0.2\n  every_n_frames: 2\n  descriptor: akaze\n"
       "  descriptor_config: {threshold: 0.001}\n  matcher: {ratio: 0.7}\n  min_inliers: 5\n"
-      "  sigma_px: 2.5\n  mode: bearing_depth\n  track_association_px: 3\n  synchronous: true\n");
+      "  sigma_px: 2.5\n  mode: bearing_depth\n  track_association_px: 3\n  synchronous: true\n"
+      "  move_onto_track: false\n  track_offset_rel_sigma: 0.2\n  live_sigma_px: 0.5\n"
+      "  keypoint_scale_noise: false\n");
   ASSERT_TRUE(o.ok()) << o.status().ToString();
   EXPECT_EQ(o->map.worker.baseline_m, 0.2);
   EXPECT_EQ(o->map.every_n_frames, 2);
@@ -269,12 +296,18 @@ TEST(LocalizerTest, MapOptionsLoadFromTheFlatMapSection) {
   EXPECT_EQ(o->map.update.mode, MapUpdateMode::kBearingDepth);
   EXPECT_EQ(o->map.update.track_association_px, 3.0);
   EXPECT_TRUE(o->map.synchronous);
+  EXPECT_FALSE(o->map.update.move_onto_track);
+  EXPECT_EQ(o->map.update.track_offset_rel_sigma, 0.2);
+  EXPECT_EQ(o->map.update.live_sigma_px, 0.5);
+  EXPECT_FALSE(o->map.update.keypoint_scale_noise);
   for (const auto& [yaml, key] : std::vector<std::pair<std::string, std::string>>{
            {"map: {sigma_pxx: 1}", "map.sigma_pxx"},
            {"map: {render_scale: 2}", "map.render_scale"},
            {"map: {mode: depth}", "map.mode"},
            {"map: {every_n_frames: 0}", "map.every_n_frames"},
-           {"map: {matcher: {ratio: 7}}", "map.matcher.ratio"}}) {
+           {"map: {matcher: {ratio: 7}}", "map.matcher.ratio"},
+           {"map: {live_sigma_px: -1}", "map.live_sigma_px"},
+           {"map: {track_offset_rel_sigma: 2}", "map.track_offset_rel_sigma"}}) {
     Result<LocalizerOptions> bad = LoadLocalizerOptionsFromString(yaml);
     EXPECT_FALSE(bad.ok()) << yaml;
     EXPECT_NE(bad.status().message().find(key), std::string::npos) << bad.status().message();

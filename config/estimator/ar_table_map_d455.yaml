@@ -1,0 +1,16 @@
+# NeRF-VINS map sessions in the realistic world: ar_table_map.yaml's map
+# update on ar_table_d455.yaml's filter settings (online extrinsic and
+# time-offset calibration, IMU noise x1.5, bias walks x3).
+#   nerfvins-run --config config/estimator/ar_table_map_d455.yaml --map MAPDIR ...
+# Measured (issue 13, commit a5c5d81): the mesh oracle map of ar_table_01 on
+# the d455 sims, --init gt --map-mode sync, align none: 02 0.134 deg /
+# 0.420 cm (position NEES 24), 04 0.128 deg / 0.841 cm (NEES 27).
+base: ar_table_map.yaml
+state:
+  calibrate_extrinsics: true
+  calibrate_time_offset: true
+propagator:
+  gyro_noise_multiplier: 1.5
+  accel_noise_multiplier: 1.5
+  gyro_walk_multiplier: 3.0
+  accel_walk_multiplier: 3.0
