@@ -392,10 +392,17 @@ TEST(Security, F4_DropOldestKeepsMemoryFlat) {
   };
   const size_t n = rss.size();
   const long w1 = median(n / 4, n / 2), w2 = median(n / 2, 3 * n / 4), w3 = median(3 * n / 4, n);
+  // The peak: bounded, well under the 1 GiB for all probes together.
+  // 256 MiB, not less: on the loaded 2-core VM the Release server's RSS
+  // climbs in steps to a plateau while it reads ~20k frames/s from a client
+  // that never reads (gRPC's HTTP/2 buffers and glibc's per-thread arenas):
+  // peaks of +124 and +127 MiB over the start were measured in passing runs
+  // (+143 MiB with MALLOC_ARENA_MAX=4), so the 128 MiB bound this test had
+  // was a coin toss. A leak is the flatness check's job below.
   if (kSanitizedBuild)
-    std::printf("sanitized build: the RSS bound (128 MiB) is checked by the Release suite\n");
+    std::printf("sanitized build: the RSS bound (256 MiB) is checked by the Release suite\n");
   else
-    EXPECT_LT(*std::max_element(rss.begin(), rss.end()) - rss0, 128 * 1024)
+    EXPECT_LT(*std::max_element(rss.begin(), rss.end()) - rss0, 256 * 1024)
         << "samples (MiB) " << trace;
   // Under a sanitizer the allocator's recycling of its quarantine and caches
   // creeps by up to ~15 MiB over such a run (measured under ASan: medians
