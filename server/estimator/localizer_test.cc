@@ -255,8 +255,8 @@ TEST(LocalizerTest, BadImagesAreRejectedOnceWithBothSizes) {
 
 TEST(LocalizerTest, TheMapPresetsLoad) {
   for (const char* name : {"ar_table_map", "ar_table_map_d455"}) {
-    Result<LocalizerOptions> o = LoadLocalizerOptions(testkit::SourceDir() +
-                                                      "/config/estimator/" + name + ".yaml");
+    Result<LocalizerOptions> o =
+        LoadLocalizerOptions(testkit::SourceDir() + "/config/estimator/" + name + ".yaml");
     ASSERT_TRUE(o.ok()) << name << ": " << o.status().ToString();
     EXPECT_TRUE(o->Validate().ok()) << name;
     EXPECT_EQ(o->map.every_n_frames, 3) << name;
