@@ -44,7 +44,9 @@ MsckfUpdater::Try MsckfUpdater::TryTrack(const State& state, const FeatureTrack&
     ++stats->too_short;
     return Try::kUnusable;
   }
-  const std::vector<TriangulationView> views = ViewsOf(state, track, fixed);
+  // Weighted with `lin`, the same noise the system below is whitened with.
+  const std::vector<TriangulationView> views =
+      TriangulationViewsOf(state, track, fixed, lin.sigma, lin.drift_sigma);
   const TriangulationResult tri = Triangulate(views, options_.triangulation);
   if (!tri.ok()) {
     ++stats->triangulation_failed;
@@ -85,37 +87,41 @@ bool MsckfUpdater::ProcessTrack(const State& state, const FeatureTrack& track,
     if (t == Try::kChi2) ++stats->chi2_rejected;
     return false;
   }
-  // The per-view gate (see the header). The counters of the tries that fail
-  // are not the track's: they are kept apart and dropped.
+  // The per-view gate (see the header). Only the try that is kept counts in
+  // the track's stats.
   std::vector<FixedPoseObservation> kept = fixed;
-  MsckfStats scratch;
   int left_out = 0;
   while (!kept.empty()) {
     int best = -1;
     double best_ratio = std::numeric_limits<double>::infinity();
+    FeatureSystem best_system;
+    Vec3 best_p = Vec3::Zero();
+    MsckfStats best_stats;
     for (size_t j = 0; j < kept.size(); ++j) {
       std::vector<FixedPoseObservation> without = kept;
       without.erase(without.begin() + static_cast<std::ptrdiff_t>(j));
       FeatureSystem sys;
       Vec3 p;
+      MsckfStats sj;
       double r = std::numeric_limits<double>::infinity();
-      const Try tj = TryTrack(state, track, without, lin, &sys, &p, &r, &scratch);
-      if (tj == Try::kUnusable) continue;
+      if (TryTrack(state, track, without, lin, &sys, &p, &r, &sj) == Try::kUnusable) continue;
       if (r < best_ratio) {
         best_ratio = r;
         best = static_cast<int>(j);
+        best_system = std::move(sys);
+        best_p = p;
+        best_stats = sj;
       }
     }
     if (best < 0) break;  // every removal leaves an unusable track
     kept.erase(kept.begin() + best);
     ++left_out;
-    if (best_ratio <= 1.0) {
-      // The try above passed with these views: build the track's system.
-      if (TryTrack(state, track, kept, lin, system, p_world, &ratio, stats) == Try::kUsed) {
-        stats->fixed_views_rejected += left_out;
-        return true;
-      }
-      break;
+    if (best_ratio <= 1.0) {  // that try passed: it is the track's system
+      *system = std::move(best_system);
+      *p_world = best_p;
+      stats->fixed_rows += best_stats.fixed_rows;
+      stats->fixed_views_rejected += left_out;
+      return true;
     }
   }
   ++stats->chi2_rejected;
