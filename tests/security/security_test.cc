@@ -173,6 +173,12 @@ TEST(Security, F3_SilentStreamsLoseTheirSlots) {
   auto stub = pb::Localization::NewStub(channel);
   std::vector<std::unique_ptr<Probe>> silent;
   for (int i = 0; i < 4; ++i) silent.push_back(std::make_unique<Probe>(stub.get()));
+  // Streams are admitted asynchronously: until the server holds all four, an
+  // extra stream could take one of their places (seen under TSan: the extra
+  // one was admitted and ended INVALID_ARGUMENT when it closed unopened).
+  ASSERT_TRUE(
+      WaitFor([&] { return Status(srv.address()).active_sessions() == 5; }, milliseconds(900)))
+      << "the four silent streams were not all admitted before their 1 s open deadline";
   // With the side session that is 5 from 127.0.0.1: the next one is refused
   // at once (limits.max_sessions_per_peer).
   {
