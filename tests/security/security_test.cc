@@ -257,8 +257,11 @@ TEST(Security, F3_IdleSessionsEnd) {
 
 // Writes frames 1 ns apart after one IMU sample, as fast as the server
 // takes them, for at most `seconds`, and never reads. Returns how it ended.
+/// Opens a stream and writes frames for `seconds` without ever reading.
+/// *server_ended (optional): a write failed before that deadline, i.e. the
+/// server ended the stream (the client then does not cancel it).
 grpc::Status NeverRead(const std::string& address, double seconds, int* frames_written,
-                       const std::string& token = "") {
+                       const std::string& token = "", bool* server_ended_out = nullptr) {
   grpc::ChannelArguments args;
   args.SetInt(GRPC_ARG_HTTP2_BDP_PROBE, 0);
   args.SetInt(GRPC_ARG_HTTP2_STREAM_LOOKAHEAD_BYTES, 1024);
@@ -278,29 +281,37 @@ grpc::Status NeverRead(const std::string& address, double seconds, int* frames_w
   *frame.mutable_frame() = MakeFrame(s, 0);
   const int64_t t_base = s.imu[7].t_ns - 5'000'000;
   const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
-  // A write blocks while the server does not read: the test's own deadline.
+  // A write blocks while the server does not read, and so may Finish: a
+  // watchdog cancels the call 10 s after the client's own deadline.
   std::atomic<bool> finished{false};
   std::thread guard([&] {
-    WaitFor([&] { return finished.load(); },
-            std::chrono::milliseconds(static_cast<int>(seconds * 1000) + 10000));
-    ctx.TryCancel();
+    if (!WaitFor([&] { return finished.load(); },
+                 std::chrono::milliseconds(static_cast<int>(seconds * 1000) + 10000)))
+      ctx.TryCancel();
   });
   int n = 0;
+  bool server_ended = false;
   grpc::WriteOptions wo;
   while (std::chrono::steady_clock::now() < end) {
     frame.mutable_frame()->set_t_ns(t_base + n);
-    if (!stream->Write(frame, wo)) break;
+    if (!stream->Write(frame, wo)) {
+      server_ended = true;  // the stream is over: its status is the server's
+      break;
+    }
     ++n;
   }
   *frames_written = n;
-  finished = true;
-  guard.join();
-  ctx.TryCancel();
-  // What the server said: read what is left (its status).
+  // At the client's deadline it cancels (CANCELLED); after a failed write the
+  // status read below is the one the server ended the stream with.
+  if (!server_ended) ctx.TryCancel();
   pb::ServerMessage m;
   while (stream->Read(&m)) {
   }
-  return stream->Finish();
+  const grpc::Status st = stream->Finish();
+  finished = true;
+  guard.join();
+  if (server_ended_out) *server_ended_out = server_ended;
+  return st;
 }
 
 TEST(Security, F4_ANonReaderEndsAndMemoryStaysFlat) {
@@ -312,37 +323,36 @@ TEST(Security, F4_ANonReaderEndsAndMemoryStaysFlat) {
   SideSession side(srv.address());
   const long rss0 = srv.RssKb();
   const double cpu0 = srv.CpuSeconds();
-  std::atomic<bool> done{false};
-  std::atomic<int> ended_at_ms{-1};
   const auto t0 = std::chrono::steady_clock::now();
-  // The stream's own end, seen by GetStatus: the session is gone.
-  std::thread watch([&] {
-    WaitFor(
-        [&] {
-          if (Status(srv.address()).active_sessions() <= 1 &&
-              std::chrono::steady_clock::now() - t0 > std::chrono::milliseconds(500)) {
-            ended_at_ms = static_cast<int>(
-                std::chrono::duration_cast<milliseconds>(std::chrono::steady_clock::now() - t0)
-                    .count());
-            return true;
-          }
-          return done.load();
-        },
-        milliseconds(20000));
-  });
   int written = 0;
-  NeverRead(srv.address(), 6.0, &written);
-  done = true;
-  watch.join();
+  // The server ends the stream, then releases the session's slot (GetStatus).
+  // The two are asynchronous (under TSan in CI the stream had ended before
+  // GetStatus showed the slot free), so each is checked on its own. The status
+  // cannot reach a client that reads nothing (it queues behind the unread
+  // poses), so the server cancels the call: the client sees CANCELLED before
+  // its own deadline, and the server's log names the reason.
+  bool server_ended = false;
+  const grpc::Status st = NeverRead(srv.address(), 6.0, &written, "", &server_ended);
+  const int ended_at_ms = static_cast<int>(
+      std::chrono::duration_cast<milliseconds>(std::chrono::steady_clock::now() - t0).count());
+  EXPECT_TRUE(server_ended) << "the client reached its own 6 s deadline: " << st.error_message();
+  EXPECT_EQ(st.error_code(), grpc::StatusCode::CANCELLED) << st.error_message();
+  EXPECT_TRUE(
+      WaitFor([&] { return srv.Log().find("limits.slow_reader = end") != std::string::npos; },
+              milliseconds(5000)))
+      << srv.Log();
+  EXPECT_TRUE(
+      WaitFor([&] { return Status(srv.address()).active_sessions() <= 1; }, milliseconds(5000)))
+      << "the non-reader's stream ended but its session still holds a slot";
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const long rss1 = srv.RssKb();
   const double cpu = srv.CpuSeconds() - cpu0;
   std::printf(
       "non-reader: %d frames written in %.1f s; its session ended after %d ms; server RSS "
       "%.1f -> %.1f MiB, CPU %.2f s (%.0f %% of a core)\n",
-      written, wall, ended_at_ms.load(), rss0 / 1024.0, rss1 / 1024.0, cpu, 100 * cpu / wall);
-  EXPECT_GE(ended_at_ms.load(), 0) << "the non-reader's session never ended";
-  EXPECT_LT(ended_at_ms.load(), 5000);
+      written, wall, ended_at_ms, rss0 / 1024.0, rss1 / 1024.0, cpu, 100 * cpu / wall);
+  // slow_reader_timeout_s is 2 s.
+  EXPECT_LT(ended_at_ms, 5000) << "the non-reader's stream was not ended by the server in time";
   if (kSanitizedBuild)
     std::printf("sanitized build: the RSS bound (64 MiB) is checked by the Release suite\n");
   else
