@@ -44,9 +44,15 @@ Result<InitialState> PickGroundTruthInitialState(const AslDataset& dataset, doub
     return NotFoundError("--init gt: " + dataset.root + " has no camera frames");
   // The state nerfvins-run --init gt starts from (server/sensor/initial_state.h);
   // no sigmas: the server applies its preset's prior (InitialStateCovariance).
-  NV_ASSIGN_OR_RETURN(const GroundTruthState g,
-                      GroundTruthInitialState(dataset.groundtruth,
-                                              dataset.cam0.front().t_ns + SecToNs(time_offset_s)));
+  // The frames before its first usable image are not sent (BuildStreamOrder).
+  if (dataset.imu.empty()) return InvalidArgumentError(dataset.root + ": no IMU samples");
+  std::vector<int64_t> t_images;
+  t_images.reserve(dataset.cam0.size());
+  for (const ImageRecord& r : dataset.cam0) t_images.push_back(r.t_ns + SecToNs(time_offset_s));
+  Result<GroundTruthStart> start =
+      GroundTruthStartOf(dataset.groundtruth, t_images, dataset.imu.front().t_ns);
+  if (!start.ok()) return start.status().WithContext("--init gt: " + dataset.root);
+  const GroundTruthState& g = start->state;
   InitialState s;
   s.t_ns = g.t_ns;
   s.T_world_imu = g.T_world_imu;
@@ -77,6 +83,8 @@ Result<std::vector<StreamEvent>> BuildStreamOrder(const AslDataset& ds, double t
   out.reserve(ds.imu.size() - imu_i + num_frames);
   for (size_t k = 0; k < num_frames; ++k) {
     const int64_t t_imu = ds.cam0[k].t_ns + td;
+    // Frames before the initial state (GroundTruthStartOf skipped them) are not sent.
+    if (initial_state_t_ns >= 0 && t_imu < initial_state_t_ns) continue;
     while (imu_i < ds.imu.size()) {
       const int64_t t = ds.imu[imu_i].t_ns;
       out.push_back({t, false, imu_i++});

@@ -89,9 +89,11 @@ struct StreamSummary {
   std::vector<StampedPose> trajectory;  ///< what was written to out_path
 };
 
-/// The initial state of `nerfvins-run --init gt`: the last ground-truth state
-/// at or before the first frame's imu time (t_cam + time_offset), else the
-/// first one; its pose, velocity and biases. NOT_FOUND without ground truth.
+/// The initial state of `nerfvins-run --init gt`: GroundTruthStartOf
+/// (server/sensor/initial_state.h) over the frames' imu times (t_cam +
+/// time_offset), i.e. the state of the first frame that has one within the
+/// IMU's range (BuildStreamOrder leaves the earlier frames out); its pose,
+/// velocity and biases. NOT_FOUND without ground truth.
 Result<InitialState> PickGroundTruthInitialState(const AslDataset& dataset, double time_offset_s);
 
 /// One message of the stream: an IMU sample or a frame (indices into the dataset).
@@ -102,8 +104,10 @@ struct StreamEvent {
 };
 
 /// The messages in the order described above. `initial_state_t_ns` is the
-/// initial state's time (--init gt) or negative (--init static). max_frames
-/// 0 = all. INVALID_ARGUMENT when the IMU starts after the initial state.
+/// initial state's time (--init gt) or negative (--init static); with it,
+/// frames before that time are left out. max_frames 0 = all (counted over the
+/// dataset's frames, the left-out ones included). INVALID_ARGUMENT when the
+/// IMU starts after the initial state.
 Result<std::vector<StreamEvent>> BuildStreamOrder(const AslDataset& dataset, double time_offset_s,
                                                   int64_t initial_state_t_ns,
                                                   double static_imu_lookback_s, int max_frames);

@@ -111,16 +111,22 @@ Result<std::shared_ptr<const LoadTestDataset>> LoadDataset(const DatasetOptions&
     return InvalidArgumentError("--dataset " + options.dir +
                                 ": no cam0 frame inside the IMU time range");
 
-  // --init gt: GroundTruthInitialState (server/sensor/initial_state.h) at the
-  // imu time of the first frame sent, the rule of nerfvins-run and
-  // `nerfvins-client stream`; no sigmas: the server applies its preset's prior.
+  // --init gt: GroundTruthStartOf (server/sensor/initial_state.h) over the
+  // frames kept (the earlier ones without a state within the IMU are dropped),
+  // the rule of nerfvins-run and `nerfvins-client stream`; no sigmas: the
+  // server applies its preset's prior.
   if (options.init == "gt") {
     if (asl->groundtruth.empty())
       return NotFoundError("--init gt: " + options.dir +
                            " has no mav0/state_groundtruth_estimate0/data.csv (use --init static)");
-    Result<GroundTruthState> g =
-        GroundTruthInitialState(asl->groundtruth, keep.front()->t_ns + offset_ns);
-    if (!g.ok()) return g.status().WithContext("--init gt: " + options.dir);
+    std::vector<int64_t> t_images;
+    t_images.reserve(keep.size());
+    for (const ImageRecord* r : keep) t_images.push_back(r->t_ns + offset_ns);
+    Result<GroundTruthStart> start =
+        GroundTruthStartOf(asl->groundtruth, t_images, asl->imu.front().t_ns);
+    if (!start.ok()) return start.status().WithContext("--init gt: " + options.dir);
+    keep.erase(keep.begin(), keep.begin() + static_cast<std::ptrdiff_t>(start->first_image));
+    const GroundTruthState* g = &start->state;
     InitialState init;
     init.t_ns = g->t_ns;
     init.T_world_imu = g->T_world_imu;

@@ -26,4 +26,21 @@ Result<GroundTruthState> GroundTruthInitialState(const std::vector<GroundTruthSt
   return *it;
 }
 
+Result<GroundTruthStart> GroundTruthStartOf(const std::vector<GroundTruthState>& gt,
+                                            const std::vector<int64_t>& image_t_imu_ns,
+                                            int64_t t_first_imu_ns) {
+  if (gt.empty()) return NotFoundError("no ground-truth states to start from");
+  for (size_t k = 0; k < image_t_imu_ns.size(); ++k) {
+    const int64_t t = image_t_imu_ns[k];
+    NV_ASSIGN_OR_RETURN(GroundTruthState g, GroundTruthInitialState(gt, t));
+    if (g.t_ns <= t && g.t_ns >= t_first_imu_ns) return GroundTruthStart{k, g};
+    if (t > gt.back().t_ns) break;  // later images only pick the same last state
+  }
+  return OutOfRangeError(
+      "no image has a ground-truth state at or before it and within the IMU's time range (first "
+      "IMU sample at " +
+      std::to_string(t_first_imu_ns) + " ns, ground truth " + std::to_string(gt.front().t_ns) +
+      ".." + std::to_string(gt.back().t_ns) + " ns)");
+}
+
 }  // namespace nerfvins

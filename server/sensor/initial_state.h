@@ -51,4 +51,23 @@ InitialStateCovarianceMatrix InitialStateCovariance(const Mat3& R_world_imu,
 Result<GroundTruthState> GroundTruthInitialState(const std::vector<GroundTruthState>& ground_truth,
                                                  int64_t t_first_image_imu_ns);
 
+/// Where a --init gt run starts, and from which state.
+struct GroundTruthStart {
+  size_t first_image = 0;  ///< index into the images given to GroundTruthStartOf
+  GroundTruthState state;  ///< GroundTruthInitialState of that image
+};
+
+/// The first image a --init gt run can start from: the first whose
+/// GroundTruthInitialState (at its imu-clock time t_cam + time_offset, in
+/// `image_t_imu_ns`, sorted) is at or before the image and at or after the
+/// first IMU sample `t_first_imu_ns`, so that the IMU propagates the state to
+/// the image. The images before it are skipped; each has its imu-clock time
+/// before the returned state. (A camera that starts before its IMU, or a
+/// time offset that moves a crop's first image before the IMU's first
+/// sample, as in the d455 sims.) NOT_FOUND when the ground truth is empty,
+/// OUT_OF_RANGE when no image qualifies.
+Result<GroundTruthStart> GroundTruthStartOf(const std::vector<GroundTruthState>& ground_truth,
+                                            const std::vector<int64_t>& image_t_imu_ns,
+                                            int64_t t_first_imu_ns);
+
 }  // namespace nerfvins

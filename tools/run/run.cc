@@ -266,10 +266,17 @@ Result<RunSummary> RunEstimator(const RunOptions& options, std::ostream& log) {
       return InvalidArgumentError(options.dataset_dir +
                                   ": --init gt needs mav0/state_groundtruth_estimate0/data.csv");
     }
-    // The state is propagated from there to the first image.
-    NV_ASSIGN_OR_RETURN(
-        const GroundTruthState g,
-        GroundTruthInitialState(data.groundtruth, data.cam0[first_img].t_ns + td_ns));
+    // The state is propagated from there to the first image; the images
+    // before the first that has a state within the IMU's range are skipped.
+    if (data.imu.empty()) return InvalidArgumentError(options.dataset_dir + ": no IMU samples");
+    std::vector<int64_t> t_images;
+    for (size_t k = first_img; k < data.cam0.size(); ++k)
+      t_images.push_back(data.cam0[k].t_ns + td_ns);
+    Result<GroundTruthStart> start =
+        GroundTruthStartOf(data.groundtruth, t_images, data.imu.front().t_ns);
+    if (!start.ok()) return start.status().WithContext(options.dataset_dir + ": --init gt");
+    first_img += start->first_image;
+    const GroundTruthState& g = start->state;
     while (imu_i + 1 < data.imu.size() && data.imu[imu_i + 1].t_ns <= g.t_ns) ++imu_i;
     if (data.imu[imu_i].t_ns > g.t_ns) {
       return InvalidArgumentError(options.dataset_dir +
