@@ -1,5 +1,6 @@
-// GroundTruthInitialState (the --init gt state of nerfvins-run, the stream
-// client and the load test) and InitialStateCovariance (its tilt block).
+// GroundTruthInitialState and GroundTruthStartOf (the --init gt state of
+// nerfvins-run, the stream client and the load test) and
+// InitialStateCovariance (its tilt block).
 #include "server/sensor/initial_state.h"
 
 #include <gtest/gtest.h>
@@ -33,6 +34,31 @@ TEST(GroundTruthInitialStateTest, TheLastSampleAtOrBeforeTheFirstImageElseTheFir
   EXPECT_EQ(g.v_world_imu, Vec3(1, 2, 3));
   const Result<GroundTruthState> none = GroundTruthInitialState({}, 0);
   EXPECT_EQ(none.status().code(), StatusCode::kNotFound);
+}
+
+TEST(GroundTruthStartTest, SkipsTheImagesThatHaveNoStateWithinTheImu) {
+  const std::vector<GroundTruthState> gt = Samples({100, 200, 300, 400});
+  // The IMU starts with the ground truth: the first image is used.
+  Result<GroundTruthStart> s = GroundTruthStartOf(gt, {250, 350}, 100);
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  EXPECT_EQ(s->first_image, 0u);
+  EXPECT_EQ(s->state.t_ns, 200);
+  // The IMU starts at 117 (a jittered first sample, the d455 sims): an image at 150 would start
+  // from the state at 100, which no IMU sample precedes; the next image (230) starts from 200.
+  s = GroundTruthStartOf(gt, {90, 150, 230, 330}, 117);
+  ASSERT_TRUE(s.ok()) << s.status().ToString();
+  EXPECT_EQ(s->first_image, 2u) << "90: before all states; 150: its state is before the IMU";
+  EXPECT_EQ(s->state.t_ns, 200);
+  // What is skipped lies before the state (the callers drop those images).
+  EXPECT_LT(150, s->state.t_ns);
+  // An image exactly at a state, and at the IMU's first sample.
+  EXPECT_EQ(GroundTruthStartOf(gt, {200}, 200).value().state.t_ns, 200);
+  // None qualifies: OUT_OF_RANGE with the times; no ground truth: NOT_FOUND.
+  const Result<GroundTruthStart> late = GroundTruthStartOf(gt, {150, 900}, 450);
+  EXPECT_EQ(late.status().code(), StatusCode::kOutOfRange);
+  EXPECT_NE(late.status().message().find("first IMU sample at 450 ns"), std::string::npos);
+  EXPECT_EQ(GroundTruthStartOf({}, {1}, 0).status().code(), StatusCode::kNotFound);
+  EXPECT_EQ(GroundTruthStartOf(gt, {}, 0).status().code(), StatusCode::kOutOfRange);
 }
 
 TEST(InitialStateCovarianceTest, DiagonalBlocksAndTheTiltBlockInTheImuFrame) {

@@ -12,7 +12,9 @@ int main(int argc, char** argv) {
       "figures on the "
       "simulated AR-table world. Simulates ar_table_01 (the mapping run) and ar_table_02/03/04 "
       "(localization; "
-      "ar_table_02 also with the whiteboard and table_moved scenes), builds renderer_mesh and "
+      "ar_table_02 also with the whiteboard and table_moved scenes, and in the d455 world with the "
+      "evening and lamp lighting) in the world of --realism (default d455), builds renderer_mesh "
+      "and "
       "renderer_keyframe "
       "maps from ground truth, runs VIO only, NeRF-VINS (mesh oracle; nerf with --nerf-map), the "
       "keyframe "
@@ -33,9 +35,16 @@ int main(int argc, char** argv) {
   app.add_flag("--smoke", smoke,
                "tiny run for the ctest smoke test: ar_table_02 only, 3 s, descriptors orb + akaze, "
                "all methods");
+  app.add_option("--realism", o.realism,
+                 "the simulated world: d455 (the AR-table rig's camera, IMU and calibration "
+                 "errors, nerfvins-sim --realism d455; estimator presets ar_table_d455 / "
+                 "ar_table_map_d455; Table IV adds the evening and lamp lighting) | clean (the "
+                 "ideal sensors of the earlier tables; presets ar_table / ar_table_map)")
+      ->check(CLI::IsMember({"d455", "clean"}))
+      ->capture_default_str();
   app.add_option("--nerf-map", o.nerf_map_dir,
-                 "a renderer_nerf map of the ar_table_01 world (built from ground truth): adds the "
-                 "renderer_nerf rows");
+                 "a renderer_nerf map of the ar_table_01 world of --realism (built from ground "
+                 "truth): adds the renderer_nerf rows, and Table I runs on its renders");
   app.add_flag("--train-nerf", o.train_nerf,
                "full mode only: build that NeRF map from the simulated ar_table_01 with the nerf "
                "renderer's default preset");

@@ -54,6 +54,10 @@ const std::vector<std::string> kAllDescriptors = {"orb", "akaze", "brisk", "kaze
 
 Status PaperEvalOptions::Validate() const {
   if (out_dir.empty()) return InvalidArgumentError("paper_eval: --out is required");
+  if (realism != kRealismD455 && realism != kRealismClean) {
+    return InvalidArgumentError("paper_eval: --realism must be d455 or clean, got '" + realism +
+                                "'");
+  }
   for (const std::string& d : descriptors) {
     if (std::find(kAllDescriptors.begin(), kAllDescriptors.end(), d) == kAllDescriptors.end()) {
       return InvalidArgumentError("paper_eval: --descriptors: unknown descriptor '" + d +
@@ -110,6 +114,12 @@ EvalPlan MakePlan(const PaperEvalOptions& o) {
       break;
   }
   if (!o.descriptors.empty()) p.descriptors = o.descriptors;
+  p.realism = o.realism;
+  p.env_changes = {{"whiteboard", "whiteboard", ""}, {"table_moved", "table_moved", ""}};
+  if (o.realism == kRealismD455) {
+    p.env_changes.push_back({"evening", "default", "evening"});
+    p.env_changes.push_back({"lamp", "default", "lamp"});
+  }
   return p;
 }
 
@@ -131,6 +141,7 @@ struct Dataset {
   std::string name;      ///< folder under sim/
   std::string sequence;  ///< trajectory name
   std::string scene;     ///< default | whiteboard | table_moved
+  std::string lighting;  ///< "" = the world's default | evening | lamp
 };
 
 struct RunSpec {
@@ -173,13 +184,24 @@ class PaperEval {
     return "";
   }
   bool HaveNerf() const { return !NerfMap().empty(); }
+  bool D455() const { return o_.realism == kRealismD455; }
+  /// The shipped estimator presets of the world (config/estimator/).
+  std::string VioPreset() const { return D455() ? "ar_table_d455.yaml" : "ar_table.yaml"; }
+  std::string MapPreset() const { return D455() ? "ar_table_map_d455.yaml" : "ar_table_map.yaml"; }
+  /// The map of the Table I runs: NeRF renders as in the paper when there is a
+  /// NeRF map, else the mesh oracle.
+  std::string Table1Map() const { return HaveNerf() ? NerfMap() : MapDir("mesh"); }
+  /// OUT/world.json holds the world of the step outputs: refuses to mix two.
+  Status CheckWorld();
 
   /// Hash of the preset file and the shipped presets it builds on, so a run
   /// whose configuration changed is not taken as done.
   std::string PresetFingerprint(const std::string& preset) const {
     std::string all;
-    for (const std::string& f : {preset, source_ + "/config/estimator/ar_table_map.yaml",
-                                 source_ + "/config/estimator/ar_table.yaml"}) {
+    for (const std::string& f :
+         {preset, source_ + "/config/estimator/ar_table_map.yaml",
+          source_ + "/config/estimator/ar_table.yaml", source_ + "/config/estimator/" + MapPreset(),
+          source_ + "/config/estimator/" + VioPreset()}) {
       std::ifstream in(f);
       std::stringstream ss;
       ss << in.rdbuf();
@@ -267,6 +289,8 @@ Status PaperEval::Preflight() {
   }
   need.push_back(source_ + "/config/estimator/ar_table.yaml");
   need.push_back(source_ + "/config/estimator/ar_table_map.yaml");
+  need.push_back(source_ + "/config/estimator/" + VioPreset());
+  need.push_back(source_ + "/config/estimator/" + MapPreset());
   for (const std::string& f : need) {
     if (!fs::exists(f)) return NotFoundError("paper_eval: missing input file " + f);
   }
@@ -303,9 +327,9 @@ Status PaperEval::WritePresets() {
   const fs::path dir = out_ / "presets";
   fs::create_directories(dir);
   const std::string base =
-      fs::absolute(source_ + "/config/estimator/ar_table_map.yaml").lexically_normal().string();
+      fs::absolute(source_ + "/config/estimator/" + MapPreset()).lexically_normal().string();
   presets_["vio"] =
-      fs::absolute(source_ + "/config/estimator/ar_table.yaml").lexically_normal().string();
+      fs::absolute(source_ + "/config/estimator/" + VioPreset()).lexically_normal().string();
   auto write = [&](const std::string& key, const std::string& comment,
                    const std::string& map_body) -> Status {
     std::ostringstream y;
@@ -340,12 +364,49 @@ Status PaperEval::WritePresets() {
     NV_RETURN_IF_ERROR(write(
         "table1_" + d, "Table I: " + d + ", rendered at 1/3 and upscaled with FSRCNN x3", m.str()));
   }
+  // FSRCNN against plain bicubic upscaling, with the main configuration's descriptor (ORB).
+  std::ostringstream bicubic;
+  bicubic << "  render_scale: 0.3333333333333333\n"
+          << "  upsampler: bicubic\n"
+          << "  descriptor: orb\n"
+          << (plan_.table1_every_n > 0
+                  ? "  every_n_frames: " + std::to_string(plan_.table1_every_n) + "\n"
+                  : "")
+          << "  synchronous: true\n";
+  NV_RETURN_IF_ERROR(write(std::string(kTable1Bicubic),
+                           "Table I: orb, rendered at 1/3 and upscaled bicubically (no FSRCNN)",
+                           bicubic.str()));
   return Status::Ok();
 }
 
 // ---------------------------------------------------------------------------
 // Steps
 // ---------------------------------------------------------------------------
+
+Status PaperEval::CheckWorld() {
+  const fs::path p = out_ / "world.json";
+  // The world of the outputs already there: world.json, or (outputs of a
+  // paper_eval from before the realism existed) the mapping sim's record,
+  // whose missing "realism" means clean.
+  std::string was;
+  if (fs::exists(p)) {
+    NV_ASSIGN_OR_RETURN(json w, ReadJson(p));
+    was = w.value("realism", "");
+  } else if (Result<json> sim = ReadJson(out_ / "sim" / (plan_.map_sequence + ".done.json"));
+             sim.ok()) {
+    was = sim->value("realism", kRealismClean);
+  }
+  if (!was.empty() && was != o_.realism && (o_.report_only || !o_.force)) {
+    return InvalidArgumentError(
+        "paper_eval: " + o_.out_dir + " holds the step outputs of the '" + was +
+        "' world, not of --realism " + o_.realism +
+        (o_.report_only
+             ? " (pass --realism " + was + ")"
+             : " (pass --realism " + was + ", use another --out, or --force to redo every step)"));
+  }
+  if (o_.report_only) return Status::Ok();
+  return WriteText(p, json({{"realism", o_.realism}}).dump(2) + "\n");
+}
 
 Status PaperEval::StepSim(const Dataset& d) {
   sim::SimOptions so;
@@ -355,6 +416,10 @@ Status PaperEval::StepSim(const Dataset& d) {
   so.start_s = d.name == plan_.map_sequence ? plan_.map_start_s : plan_.start_s;
   so.duration_s = plan_.duration_s;
   NV_ASSIGN_OR_RETURN(so.scene, sim::ParseSceneVariant(d.scene));
+  NV_ASSIGN_OR_RETURN(so.realism, sim::RealismPreset(o_.realism));
+  // The lighting of nerfvins-sim: day with realism (the mapping run's), flat without.
+  const std::string lighting = !d.lighting.empty() ? d.lighting : D455() ? "day" : "flat";
+  NV_ASSIGN_OR_RETURN(so.lighting, sim::ParseSceneLighting(lighting));
   so.seed = o_.seed;
   so.plugin_dirs = o_.plugin_dirs;
   so.progress = false;
@@ -364,6 +429,8 @@ Status PaperEval::StepSim(const Dataset& d) {
       {"frames", s.num_frames},
       {"imu", s.num_imu},
       {"scene", d.scene},
+      {"realism", o_.realism},
+      {"lighting", lighting},
       {"sequence", d.sequence},
       {"start_s", so.start_s},
       {"duration_s", plan_.duration_s},
@@ -482,13 +549,16 @@ void PaperEval::BuildSteps() {
 }
 
 void PaperEval::AddSimSteps() {
-  datasets_.push_back({plan_.map_sequence, plan_.map_sequence, "default"});
-  for (const std::string& s : plan_.sequences) datasets_.push_back({s, s, "default"});
-  for (const char* scene : {"whiteboard", "table_moved"}) {
-    datasets_.push_back({std::string(kEnvSequence) + "_" + scene, kEnvSequence, scene});
+  datasets_.push_back({plan_.map_sequence, plan_.map_sequence, "default", ""});
+  for (const std::string& s : plan_.sequences) datasets_.push_back({s, s, "default", ""});
+  for (const EnvChange& c : plan_.env_changes) {
+    datasets_.push_back(
+        {std::string(kEnvSequence) + "_" + c.name, kEnvSequence, c.scene, c.lighting});
   }
   for (const Dataset& d : datasets_) {
-    steps_.push_back({"sim " + d.name + (d.scene == "default" ? "" : " (scene " + d.scene + ")"),
+    const std::string what = (d.scene == "default" ? "" : " (scene " + d.scene + ")") +
+                             (d.lighting.empty() ? "" : " (lighting " + d.lighting + ")");
+    steps_.push_back({"sim " + d.name + what,
                       [this, d] { return fs::exists(out_ / "sim" / (d.name + ".done.json")); },
                       [this, d] { return StepSim(d); }, kPhaseSim, false});
   }
@@ -525,11 +595,14 @@ void PaperEval::PlanRuns() {
   }
   for (const std::string& d : plan_.descriptors) {
     for (const std::string& s : plan_.table1_sequences) {
-      runs_.push_back({"table1_" + d, s, presets_["table1_" + d], mesh});
+      runs_.push_back({"table1_" + d, s, presets_["table1_" + d], Table1Map()});
     }
   }
-  for (const char* scene : {"whiteboard", "table_moved"}) {
-    const std::string ds = std::string(kEnvSequence) + "_" + scene;
+  for (const std::string& s : plan_.table1_sequences) {
+    runs_.push_back({kTable1Bicubic, s, presets_[kTable1Bicubic], Table1Map()});
+  }
+  for (const EnvChange& c : plan_.env_changes) {
+    const std::string ds = std::string(kEnvSequence) + "_" + c.name;
     runs_.push_back({"vio", ds, presets_["vio"], ""});
     runs_.push_back({"mesh", ds, presets_["map_sync"], mesh});
     if (HaveNerf()) runs_.push_back({"nerf", ds, presets_["map_sync"], NerfMap()});
@@ -739,9 +812,11 @@ Result<PaperEvalSummary> PaperEval::Run() {
   if (ec)
     return InvalidArgumentError(o_.out_dir + ": cannot create the output folder: " + ec.message());
   const MachineInfo m = GetMachine();
-  log_ << "paper_eval (" << EvalModeName(o_.mode) << ") -> " << fs::absolute(out_).string() << "\n"
+  log_ << "paper_eval (" << EvalModeName(o_.mode) << ", world " << o_.realism << ") -> "
+       << fs::absolute(out_).string() << "\n"
        << "shared data " << shared_ << ", machine " << m.arch << " / " << m.cpu << " / " << m.cores
        << " cores, load " << ReadLoadAvg() << "\n";
+  NV_RETURN_IF_ERROR(CheckWorld());
   NV_RETURN_IF_ERROR(WritePresets());
   BuildSteps();
   const std::string started = UtcNow(), load_start = ReadLoadAvg();

@@ -4,6 +4,11 @@
 // the acceptance setup of issue 4.
 //
 // Protocol:
+//   * world: every sequence is simulated with `realism` (default d455: the
+//     AR-table rig's camera, IMU and calibration errors, tools/sim/realism.h,
+//     lighting day; the estimator then uses the ar_table_d455 presets and the
+//     perturbed Kalibr files the sim writes, as a user has them); "clean" is
+//     the ideal world of the earlier tables (flat lighting, ar_table presets);
 //   * map: the simulated ar_table_01 (default scene, 424x240), keyframes from
 //     ground truth; maps built with renderer_mesh (the oracle: the scene
 //     itself) and renderer_keyframe (the classical baseline); renderer_nerf
@@ -12,7 +17,8 @@
 //     evaluated with align none (the map frame is the simulator's world);
 //     VIO-only rows are also evaluated with posyaw;
 //   * environment change: ar_table_02 simulated with the whiteboard and the
-//     table_moved scene, localized against the default-scene map;
+//     table_moved scene (and, in the d455 world, with the evening and lamp
+//     lighting), localized against the default-scene map;
 //   * all accuracy runs use the map updater's synchronous mode (the same work
 //     as the worker thread, inline), so the tables do not depend on the load
 //     of the machine; one asynchronous run (mesh + orb on the first
@@ -41,9 +47,16 @@ namespace nerfvins::bench {
 enum class EvalMode { kFull, kQuick, kSmoke };
 const char* EvalModeName(EvalMode mode);
 
+/// The worlds paper_eval can simulate (nerfvins-sim --realism).
+inline constexpr const char* kRealismD455 = "d455";
+inline constexpr const char* kRealismClean = "clean";
+
 struct PaperEvalOptions {
   std::string out_dir;  ///< Required (created).
   EvalMode mode = EvalMode::kFull;
+  /// The simulated world: "d455" (default) or "clean". An output folder holds
+  /// one world (OUT/world.json); another world there needs --force.
+  std::string realism = kRealismD455;
   /// The shared data folder; "" = sim::FindSharedDir() ($NERFVINS_SHARED_DIR, ../shared).
   std::string shared_dir;
   /// The repository root (config/estimator presets); "" = the one this binary was built from.
@@ -72,10 +85,19 @@ struct PaperEvalOptions {
   Status Validate() const;
 };
 
+/// One environment change of Table IV: the environment sequence simulated
+/// with another scene and/or lighting, localized against the default map.
+struct EnvChange {
+  std::string name;      ///< column and dataset suffix: <kEnvSequence>_<name>
+  std::string scene;     ///< default | whiteboard | table_moved
+  std::string lighting;  ///< "" = the world's (day in d455, flat in clean) | evening | lamp
+};
+
 /// What one mode runs.
 struct EvalPlan {
-  double start_s = 0;     ///< crop of every simulated sequence
-  double duration_s = 0;  ///< <= 0: whole sequence
+  std::string realism = kRealismD455;  ///< PaperEvalOptions::realism
+  double start_s = 0;                  ///< crop of every simulated sequence
+  double duration_s = 0;               ///< <= 0: whole sequence
   std::string map_sequence = "ar_table_01";
   double map_start_s = 0;  ///< crop start of the mapping sequence (duration_s as the others)
   std::vector<std::string> sequences;         ///< localization sequences
@@ -86,6 +108,8 @@ struct EvalPlan {
   std::vector<double> rpe_segments_m;
   int keyframe_target = 300;
   int reloc_every = 10;
+  /// Table IV columns: whiteboard, table_moved; d455 adds evening and lamp.
+  std::vector<EnvChange> env_changes;
 };
 EvalPlan MakePlan(const PaperEvalOptions& options);
 

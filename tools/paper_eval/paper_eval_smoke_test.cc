@@ -1,9 +1,10 @@
 // Smoke test of nerfvins-paper-eval: the executable on its --smoke
 // configuration (ar_table_02 only, 3 s, descriptors orb + akaze, every
-// method), then the checks that every table, figure and results.json exist,
-// hold numbers where the method ran, and that a second call resumes (skips
-// every step) and writes the same tables. The first call runs two steps at a
-// time (--jobs 2), the resuming one the default single step.
+// method) in its default world (d455), then the checks that every table,
+// figure and results.json exist, hold numbers where the method ran, and that
+// a second call resumes (skips every step) and writes the same tables. The
+// first call runs two steps at a time (--jobs 2), the resuming one the
+// default single step. The --jobs test runs in the clean world.
 #include <gtest/gtest.h>
 
 #include <cstdio>
@@ -73,7 +74,7 @@ TEST(PaperEvalSmokeTest, WritesTablesWithNumbersAndResumes) {
   const std::string t2 = ReadFile(fs::path(out) / "table2.md");
   const std::string t3 = ReadFile(fs::path(out) / "table3.md");
   const std::string t4 = ReadFile(fs::path(out) / "table4.md");
-  for (const char* d : {"orb", "akaze"}) {
+  for (const char* d : {"orb", "akaze", "orb, bicubic"}) {
     const std::string row = Row(t1, d);
     EXPECT_TRUE(std::regex_search(row, kAte)) << "Table I row " << d << ": " << row;
   }
@@ -93,8 +94,13 @@ TEST(PaperEvalSmokeTest, WritesTablesWithNumbersAndResumes) {
   EXPECT_NE(t3.find("cores"), std::string::npos);
   const std::string env = Row(t4, "NeRF-VINS, renderer_mesh");
   EXPECT_EQ(
-      std::distance(std::sregex_iterator(env.begin(), env.end(), kAte), std::sregex_iterator()), 3)
-      << "Table IV: default, whiteboard, table_moved: " << env;
+      std::distance(std::sregex_iterator(env.begin(), env.end(), kAte), std::sregex_iterator()), 5)
+      << "Table IV: default, whiteboard, table_moved, evening, lamp: " << env;
+  EXPECT_NE(t2.find("the d455 world"), std::string::npos) << t2;
+  EXPECT_NE(ReadFile(fs::path(out) / "presets" / "map_sync.yaml").find("ar_table_map_d455.yaml"),
+            std::string::npos);
+  // The d455 sims write the Kalibr files a user has (perturbed) and the truth beside them.
+  EXPECT_TRUE(fs::exists(fs::path(out) / "sim" / "ar_table_02" / "truth" / "realism.yaml"));
 
   // results.json: every number, and the mesh oracle beats VIO without alignment.
   const nlohmann::json r = nlohmann::json::parse(ReadFile(fs::path(out) / "results.json"));
@@ -105,6 +111,7 @@ TEST(PaperEvalSmokeTest, WritesTablesWithNumbersAndResumes) {
   ASSERT_TRUE(vio.contains("eval_none")) << vio.dump();
   EXPECT_GT(mesh["timing"]["map"]["applied"].get<double>(), 0);
   EXPECT_LT(mesh["eval_none"]["ate"]["trans_cm"]["rmse"].get<double>(), 2.0);
+  EXPECT_EQ(r["plan"]["realism"], "d455");
   EXPECT_GT(r["reloc"]["ar_table_02"]["evaluated"].get<int>(), 0);
   EXPECT_NE(r.value("commit", ""), "");
 
@@ -117,6 +124,11 @@ TEST(PaperEvalSmokeTest, WritesTablesWithNumbersAndResumes) {
   EXPECT_EQ(ReadFile(fs::path(out) / "table1.md"), t1);
   EXPECT_EQ(ReadFile(fs::path(out) / "table2.md"), t2);
   EXPECT_EQ(ReadFile(fs::path(out) / "table4.md"), t4);
+
+  // One output folder holds one world: the clean world is refused there.
+  std::string log3;
+  EXPECT_EQ(RunCommand(cmd + " --realism clean", &log3), 2) << log3;
+  EXPECT_NE(log3.find("holds the step outputs of the 'd455' world"), std::string::npos) << log3;
 }
 
 // --jobs changes only what runs beside what: with synchronous map updates the
@@ -126,8 +138,9 @@ TEST(PaperEvalSmokeTest, JobsDoNotChangeTrajectories) {
   NV_REQUIRE_SHARED(traj, "data/trajectories/ar_table_02.txt");
   NV_REQUIRE_SHARED(fsrcnn, "models/fsrcnn/FSRCNN_x3.pb");
   const std::string base = std::string(NERFVINS_PAPER_EVAL_EXE) +
-                           " --smoke --descriptors orb --shared " + nerfvins::testkit::SharedDir() +
-                           " --plugin-dir " + nerfvins::testkit::PluginDir();
+                           " --smoke --realism clean --descriptors orb --shared " +
+                           nerfvins::testkit::SharedDir() + " --plugin-dir " +
+                           nerfvins::testkit::PluginDir();
   const std::string one = nerfvins::testkit::MakeTempDir("paper_eval_jobs1");
   const std::string two = nerfvins::testkit::MakeTempDir("paper_eval_jobs2");
   std::string log1, log2;

@@ -233,6 +233,13 @@ class ReportWriter {
                      const std::vector<std::string>& figures) const;
 
   bool HaveNerf() const { return !in_.nerf_map.empty(); }
+  /// "the d455 world (nerfvins-sim --realism d455, lighting day)" or the clean one.
+  std::string World() const {
+    return plan_.realism == kRealismClean
+               ? "the clean world (nerfvins-sim --realism clean: ideal sensors, flat lighting)"
+               : "the " + plan_.realism + " world (nerfvins-sim --realism " + plan_.realism +
+                     ": noise, blur, auto-exposure, IMU and calibration errors; lighting day)";
+  }
   std::string Preset(const std::string& key) const {
     auto it = in_.presets.find(key);
     return it == in_.presets.end() ? "" : it->second;
@@ -308,7 +315,11 @@ void ReportWriter::ResultsHeader() {
                       {"keyframe_target", plan_.keyframe_target},
                       {"reloc_every", plan_.reloc_every},
                       {"nerf_map", in_.nerf_map},
+                      {"realism", plan_.realism},
                       {"seed", in_.seed}};
+  for (const EnvChange& c : plan_.env_changes)
+    results_["plan"]["env_changes"].push_back(
+        {{"name", c.name}, {"scene", c.scene}, {"lighting", c.lighting}});
   for (const auto& [key, r] : in_.runs) {
     json& j = results_["runs"][key.first][key.second];
     if (!r.have) {
@@ -335,8 +346,11 @@ void ReportWriter::ResultsHeader() {
 std::string ReportWriter::Table1() {
   std::ostringstream t1;
   t1 << "### Table I: descriptors (map rendered at 1/3 resolution, upscaled with FSRCNN x3; "
-        "renderer_mesh map)\n\n"
-     << "ATE as rotation deg / position cm (RMSE, align none), " << span_ << "; "
+     << (HaveNerf() ? "renderer_nerf map, as in the paper"
+                    : "renderer_mesh map (the oracle: no --nerf-map given)")
+     << ")\n\n"
+     << "In " << World() << ". ATE as rotation deg / position cm (RMSE, align none), " << span_
+     << "; "
      << (plan_.descriptors.empty()
              ? std::string("no descriptor")
              : DescribeMapPreset(Preset("table1_" + plan_.descriptors.front())))
@@ -364,12 +378,13 @@ std::string ReportWriter::Table1() {
   t1 << " Average |\n|---|---|---|---|";
   for (size_t i = 0; i <= plan_.table1_sequences.size(); ++i) t1 << "---|";
   t1 << "\n";
-  for (const std::string& d : plan_.descriptors) {
+  // One row: `label`, the runs of `method`, results.json's table1.<key>.
+  auto row = [&](const std::string& label, const std::string& method, const std::string& key) {
     std::vector<double> ms, matches, inliers;
     std::vector<const eval::EvalReport*> reps;
     std::string cells;
     for (const std::string& s : plan_.table1_sequences) {
-      const RunRecord* r = Get("table1_" + d, s);
+      const RunRecord* r = Get(method, s);
       cells += " " + CellOf(r) + " |";
       if (r && r->have) {
         ms.push_back(JsonNum(r->timing, {"map", "stages_ms", "describe", "median"}) / 2.0);
@@ -378,13 +393,16 @@ std::string ReportWriter::Table1() {
         reps.push_back(&*r->none);
       }
     }
-    t1 << "| " << d << " | " << Fixed(MeanOf(ms), 1) << " | " << Fixed(MeanOf(matches), 1) << " | "
-       << Fixed(MeanOf(inliers), 1) << " |" << cells << " "
+    t1 << "| " << label << " | " << Fixed(MeanOf(ms), 1) << " | " << Fixed(MeanOf(matches), 1)
+       << " | " << Fixed(MeanOf(inliers), 1) << " |" << cells << " "
        << AverageCell(reps, plan_.table1_sequences.size()) << " |\n";
-    results_["table1"][d] = {{"ms_per_extraction", MeanOf(ms)},
-                             {"matches_per_update", MeanOf(matches)},
-                             {"inliers_per_update", MeanOf(inliers)}};
-  }
+    results_["table1"][key] = {{"ms_per_extraction", MeanOf(ms)},
+                               {"matches_per_update", MeanOf(matches)},
+                               {"inliers_per_update", MeanOf(inliers)}};
+  };
+  for (const std::string& d : plan_.descriptors) row(d, "table1_" + d, d);
+  // FSRCNN against bicubic (the paper's choice of upscaler), both with ORB.
+  row("orb, bicubic x3 (no FSRCNN)", kTable1Bicubic, "orb_bicubic");
   return t1.str();
 }
 
@@ -399,13 +417,15 @@ std::string ReportWriter::Table2() {
           ? ", " + Fixed(plan_.duration_s, 0) + " s from " + Fixed(plan_.map_start_s, 0) + " s"
           : "";
   t2 << "### Table II: ATE per sequence (rotation deg / position cm, RMSE)\n\n"
-     << "Map from the simulated " << plan_.map_sequence << " (default scene, 424x240" << map_span
-     << ", ground-truth keyframe poses, " << plan_.keyframe_target << " keyframes wanted), "
+     << "In " << World() << ". Map from the simulated " << plan_.map_sequence
+     << " (default scene, 424x240" << map_span << ", ground-truth keyframe poses, "
+     << plan_.keyframe_target << " keyframes wanted), "
      << "localization with --init gt on " << span_
      << ", evaluated with align none (the map frame is the "
-     << "simulator's world); VIO only also with posyaw. Map updates (the shipped ar_table_map "
-        "preset, "
-     << "presets/map_sync.yaml): " << DescribeMapPreset(Preset("map_sync"))
+     << "simulator's world); VIO only also with posyaw. Estimator presets "
+     << (plan_.realism == kRealismClean ? "ar_table / ar_table_map"
+                                        : "ar_table_d455 / ar_table_map_d455")
+     << "; map updates (presets/map_sync.yaml): " << DescribeMapPreset(Preset("map_sync"))
      << ". ✗: ATE over 5 deg or 10 cm.\n\n";
   SeqHeader(plan_.sequences, t2, "Method", "Average");
   t2 << Table2Row("VIO only (align none)", "vio", false);
@@ -665,28 +685,40 @@ std::string ReportWriter::RealTimeLine() {
 std::string ReportWriter::Table4() {
   std::ostringstream t4;
   t4 << "### Table IV: environment change (map from the default scene; " << kEnvSequence
-     << " simulated with another scene)\n\nATE rotation deg / position cm (RMSE, align none), "
-     << span_
-     << ". The default column repeats Table II. The last row gives the share of frames whose image "
-        "differs "
+     << " simulated with another scene or lighting)\n\nIn " << World()
+     << ". ATE rotation deg / position cm (RMSE, align none), " << span_
+     << ". The default column repeats Table II. Columns: the scene changes whiteboard and "
+        "table_moved"
+     << (plan_.env_changes.size() > 2
+             ? "; evening (dimmer, warmer light from another direction) and lamp (one point "
+               "light, hard shadows) change the lighting of the default scene"
+             : "")
+     << ". The last row gives the share of frames whose image differs "
      << "from the default scene's (a change the camera never sees cannot affect the result).\n\n"
-     << "| Method | default | whiteboard | table_moved |\n|---|---|---|---|\n";
+     << "| Method | default |";
+  for (const EnvChange& c : plan_.env_changes) t4 << " " << c.name << " |";
+  t4 << "\n|---|---|";
+  for (size_t i = 0; i < plan_.env_changes.size(); ++i) t4 << "---|";
+  t4 << "\n";
   std::vector<std::pair<std::string, std::string>> env_methods = {{"VIO only", "vio"}};
   if (HaveNerf()) env_methods.push_back({"NeRF-VINS, renderer_nerf", "nerf"});
   env_methods.push_back({"NeRF-VINS, renderer_mesh (oracle)", "mesh"});
   for (const auto& [label, m] : env_methods) {
     t4 << "| " << label << " | " << CellOf(Get(m, kEnvSequence)) << " |";
-    for (const char* scene : {"whiteboard", "table_moved"}) {
-      const RunRecord* r = Get(m, std::string(kEnvSequence) + "_" + scene);
+    for (const EnvChange& c : plan_.env_changes) {
+      const RunRecord* r = Get(m, std::string(kEnvSequence) + "_" + c.name);
       t4 << " " << CellOf(r) << " |";
     }
     t4 << "\n";
   }
-  if (!HaveNerf())
-    t4 << "| NeRF-VINS, renderer_nerf | not run: no --nerf-map | not run: no --nerf-map | not run: "
-          "no --nerf-map |\n";
+  if (!HaveNerf()) {
+    t4 << "| NeRF-VINS, renderer_nerf |";
+    for (size_t i = 0; i <= plan_.env_changes.size(); ++i) t4 << " not run: no --nerf-map |";
+    t4 << "\n";
+  }
   t4 << FramesShowingChange();
-  t4 << "\nIssue 4 target: the mesh-oracle ATE <= 2.0 cm on each changed scene.\n";
+  t4 << "\nTargets: the mesh-oracle ATE <= 2.0 cm on each changed scene (issue 4); in the d455 "
+        "world the NeRF map's <= 2.0 cm on each change (issue 13).\n";
   return t4.str();
 }
 
@@ -695,10 +727,10 @@ std::string ReportWriter::Table4() {
 std::string ReportWriter::FramesShowingChange() {
   std::ostringstream t4;
   t4 << "| Frames showing the change | - |";
-  for (const char* scene : {"whiteboard", "table_moved"}) {
+  for (const EnvChange& c : plan_.env_changes) {
     const fs::path a = SimDatasetDir(out_, kEnvSequence) / "mav0" / "cam0" / "data";
     const fs::path b =
-        SimDatasetDir(out_, std::string(kEnvSequence) + "_" + scene) / "mav0" / "cam0" / "data";
+        SimDatasetDir(out_, std::string(kEnvSequence) + "_" + c.name) / "mav0" / "cam0" / "data";
     int compared = 0, differ = 0, k = 0;
     std::error_code ec;
     if (fs::is_directory(a, ec) && fs::is_directory(b, ec)) {
@@ -718,7 +750,7 @@ std::string ReportWriter::FramesShowingChange() {
     }
     const double pct = compared > 0 ? 100.0 * differ / compared : NAN;
     t4 << " " << Fixed(pct, 0) << " % (" << differ << " of " << compared << ") |";
-    results_["table4"][scene]["percent_frames_changed"] = pct;
+    results_["table4"][c.name]["percent_frames_changed"] = pct;
   }
   t4 << "\n";
   return t4.str();
@@ -857,6 +889,7 @@ Status ReportWriter::WriteReadme(const std::vector<std::string>& tables,
      << (dirty_ ? " (with uncommitted changes in the working tree)" : "") << "\n"
      << "- machine: " << machine_.arch << ", " << machine_.cpu << ", " << machine_.cores
      << " cores, " << machine_.kernel << "; load average at the report " << loadavg_ << "\n"
+     << "- world: " << World() << "\n"
      << "- protocol: map from the simulated " << plan_.map_sequence << ", localization on";
   for (const std::string& s : plan_.sequences) rd << " " << s;
   rd << " (" << span_ << "), --init gt, align none; simulator seed " << in_.seed << "\n"

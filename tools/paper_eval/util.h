@@ -14,6 +14,10 @@ namespace nerfvins::bench {
 /// The sequence that Table IV simulates with the changed scenes.
 inline constexpr const char* kEnvSequence = "ar_table_02";
 
+/// The method (runs/<method>/) and preset key of Table I's bicubic row: ORB on
+/// the 1/3 render upscaled bicubically, against the FSRCNN rows.
+inline constexpr const char* kTable1Bicubic = "table1_orb_bicubic";
+
 /// The simulated dataset `name` under the output folder: OUT/sim/<name>.
 inline std::filesystem::path SimDatasetDir(const std::filesystem::path& out,
                                            const std::string& name) {

@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # The README's demo command: installs missing packages, builds, then runs the
-# whole system once on the simulated AR-table world:
+# whole system once on the simulated AR-table world (by default the realistic
+# d455 world: sensor noise, blur, auto-exposure, IMU and calibration errors; the
+# estimator gets the perturbed Kalibr files the sim writes, as a user has them):
 #   1. simulates a mapping run (ar_table_01) and a localization run (ar_table_02), cropped;
 #   2. builds a NeRF map of the mapping run with the renderer_nerf `demo` preset;
 #   3. starts nerfvins-server on loopback (config/server.yaml, maps from step 2);
@@ -11,6 +13,9 @@
 # Everything goes under one output folder, named at the end.
 #
 #   tools/scripts/demo.sh [--out DIR] [--no-build] [--map-seconds S] [--loc-seconds S]
+#                         [--realism d455|clean]
+#   --realism clean: the ideal sensors of the earlier demo (presets ar_table, ar_table_map);
+#   d455 (default) uses the presets ar_table_d455 and ar_table_map_d455.
 #
 # Needs the shared data (trajectories + D455 calibration) at $NERFVINS_SHARED_DIR
 # (default: ../shared next to the repository).
@@ -23,17 +28,24 @@ MAP_START=0
 MAP_SECONDS=45
 LOC_START=10
 LOC_SECONDS=30
+REALISM=d455
 while [[ $# -gt 0 ]]; do
   case "$1" in
     --out) OUT="$2"; shift ;;
     --no-build) DO_BUILD=0 ;;
     --map-seconds) MAP_SECONDS="$2"; shift ;;
     --loc-seconds) LOC_SECONDS="$2"; shift ;;
-    -h|--help) sed -n '2,16p' "$0"; exit 0 ;;
+    --realism) REALISM="$2"; shift ;;
+    -h|--help) sed -n '2,21p' "$0"; exit 0 ;;
     *) echo "demo.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
   shift
 done
+case "$REALISM" in
+  d455) VIO_PRESET=ar_table_d455; MAP_PRESET=ar_table_map_d455 ;;
+  clean) VIO_PRESET=ar_table; MAP_PRESET=ar_table_map ;;
+  *) echo "demo.sh: --realism must be d455 or clean, got '$REALISM'" >&2; exit 2 ;;
+esac
 SHARED="${NERFVINS_SHARED_DIR:-$ROOT/../shared}"
 SHARED="$(cd "$SHARED" 2>/dev/null && pwd || echo "$SHARED")"
 mkdir -p "$OUT/logs"
@@ -78,12 +90,12 @@ done
 T_BUILT=$(date +%s)
 
 # ---- 1. simulate -----------------------------------------------------------------------
-say "step 1/6: simulating ar_table_01 (${MAP_SECONDS} s, mapping) and ar_table_02 (${LOC_SECONDS} s from ${LOC_START} s, localization)"
+say "step 1/6: simulating ar_table_01 (${MAP_SECONDS} s, mapping) and ar_table_02 (${LOC_SECONDS} s from ${LOC_START} s, localization), world $REALISM"
 "$BIN/nerfvins-sim" --trajectory "$SHARED/data/trajectories/ar_table_01.txt" --out "$OUT/data/map01" \
-  --start "$MAP_START" --duration "$MAP_SECONDS" --overwrite --quiet > "$LOGS/sim01.log" 2>&1 ||
+  --realism "$REALISM" --start "$MAP_START" --duration "$MAP_SECONDS" --overwrite --quiet > "$LOGS/sim01.log" 2>&1 ||
   fail "simulate ar_table_01" "nerfvins-sim failed" "$LOGS/sim01.log"
 "$BIN/nerfvins-sim" --trajectory "$SHARED/data/trajectories/ar_table_02.txt" --out "$OUT/data/loc02" \
-  --start "$LOC_START" --duration "$LOC_SECONDS" --overwrite --quiet > "$LOGS/sim02.log" 2>&1 ||
+  --realism "$REALISM" --start "$LOC_START" --duration "$LOC_SECONDS" --overwrite --quiet > "$LOGS/sim02.log" 2>&1 ||
   fail "simulate ar_table_02" "nerfvins-sim failed" "$LOGS/sim02.log"
 
 # ---- 2. NeRF map -------------------------------------------------------------------------
@@ -113,11 +125,11 @@ ADDR="127.0.0.1:$(cat "$OUT/server.port")"
 # ---- 4. stream ----------------------------------------------------------------------------
 say "step 4/6: streaming ar_table_02 to $ADDR: VIO only"
 "$BIN/nerfvins-client" stream --server "$ADDR" --dataset "$OUT/data/loc02" --init gt --lossless \
-  --preset ar_table --out "$OUT/vio.txt" --quiet > "$LOGS/stream_vio.log" 2>&1 ||
+  --preset "$VIO_PRESET" --out "$OUT/vio.txt" --quiet > "$LOGS/stream_vio.log" 2>&1 ||
   fail "stream (VIO)" "nerfvins-client stream failed" "$LOGS/stream_vio.log"
 say "step 4/6: streaming ar_table_02 to $ADDR: NeRF-VINS (map session demo_nerf)"
 "$BIN/nerfvins-client" stream --server "$ADDR" --dataset "$OUT/data/loc02" --init gt --lossless \
-  --map demo_nerf --preset ar_table_map --out "$OUT/nerfvins.txt" --quiet > "$LOGS/stream_map.log" 2>&1 ||
+  --map demo_nerf --preset "$MAP_PRESET" --out "$OUT/nerfvins.txt" --quiet > "$LOGS/stream_map.log" 2>&1 ||
   fail "stream (NeRF-VINS)" "nerfvins-client stream failed" "$LOGS/stream_map.log"
 MAP_LINE=$(grep -E "^map 'demo_nerf'" "$LOGS/stream_map.log" || echo "map: (no summary line)")
 
@@ -142,6 +154,7 @@ RUN_S=$(( $(date +%s) - T_BUILT ))
 {
   echo "# NeRF-VINS demo ($(date -u +%Y-%m-%dT%H:%M:%SZ))"
   echo
+  echo "World: $REALISM (nerfvins-sim --realism $REALISM; estimator presets $VIO_PRESET, $MAP_PRESET)."
   echo "Localization: simulated ar_table_02, ${LOC_SECONDS} s from ${LOC_START} s; map: NeRF (demo preset,"
   echo "held-out PSNR ${PSNR:-?} dB) of ar_table_01's first ${MAP_SECONDS} s. ATE without alignment (RMSE)."
   echo
