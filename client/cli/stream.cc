@@ -15,6 +15,7 @@
 #include <thread>
 
 #include "server/sensor/initial_state.h"
+#include "server/sensor/io.h"
 
 namespace nerfvins::client {
 namespace fs = std::filesystem;
@@ -33,6 +34,19 @@ Status StreamOptions::Validate() const {
   if (!(static_imu_lookback_s >= 0) || !std::isfinite(static_imu_lookback_s))
     return InvalidArgumentError("--static-imu-lookback must be >= 0 s");
   if (!(status_period_s >= 0)) return InvalidArgumentError("status period must be >= 0");
+  if (!map_alignment.empty() && map_id.empty())
+    return InvalidArgumentError("--map-alignment needs --map");
+  if (!map_alignment.empty() && init == InitMode::kGroundTruth)
+    return InvalidArgumentError(
+        "--map-alignment: with --init gt the session starts in the map's world (leave it out)");
+  if (!map_id.empty() && init != InitMode::kGroundTruth && map_alignment.empty())
+    return InvalidArgumentError(
+        "a map session with --init static needs --map-alignment (identity or \"x y z qx qy qz "
+        "qw [s]\"): the session's own world is not the map's");
+  if (!map_alignment.empty()) {
+    Result<Sim3d> T = ReadSim3dArgument(map_alignment);
+    if (!T.ok()) return InvalidArgumentError("--map-alignment: " + T.status().message());
+  }
   return Status::Ok();
 }
 
@@ -184,7 +198,8 @@ Result<StreamSummary> RunStream(const StreamOptions& o, std::ostream& log) {
     if (so.initial_state) {
       so.initial_state_in_map = true;  // ground truth is in the map's (mapping run's) world
     } else {
-      so.T_map_world = Sim3d::Identity();
+      NV_ASSIGN_OR_RETURN(so.T_map_world,
+                          ReadSim3dArgument(o.map_alignment));  // Validate checked it
     }
   }
   so.preset = o.preset;

@@ -50,6 +50,13 @@ struct StreamOptions {
   std::string calibration_name;
   InitMode init = InitMode::kGroundTruth;
   std::string map_id;
+  /// T_map_world of a map session with --init static: "identity",
+  /// "x y z qx qy qz qw [s]" or a file holding that line
+  /// (ReadSim3dArgument). Required then: the session's
+  /// world (gravity-aligned, yaw from the initializer) is not the map's, and
+  /// no map-based initialization exists yet. With --init gt the state is in
+  /// the map's world and this must be empty.
+  std::string map_alignment;
   bool realtime = false;
   FrameEncoding encoding = FrameEncoding::kPng;
   /// Send colour images as they are (RGB8 / colour PNG / JPEG) instead of grey.

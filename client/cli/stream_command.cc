@@ -101,6 +101,10 @@ void AddStreamCommand(CLI::App& app, int* exit_code) {
                   "gt: the ground-truth state (as nerfvins-run --init gt); static: from the IMU")
       ->capture_default_str();
   cmd->add_option("--map", o.map_id, "map id (a map session); default: VIO only");
+  cmd->add_option("--map-alignment", o.map_alignment,
+                  "T_map_world of a map session with --init static: identity, \"x y z qx qy qz "
+                  "qw [s]\", or a file holding that line (required then; with --init gt the "
+                  "session starts in the map's world)");
   cmd->add_flag("--realtime", args->realtime, "pace the stream at the sensor rate");
   cmd->add_flag("--fast", args->fast, "send as fast as the server accepts (the default)");
   cmd->add_option("--encoding", args->encoding, "frame encoding: jpeg | png | raw")

@@ -353,11 +353,16 @@ Result<RunReport> RunLoadTest(const LoadTestOptions& options, const DatasetList&
     so.preset = options.preset;
     so.map_id = options.map_id;
     if (!options.map_id.empty()) {
-      if (so.initial_state) {
-        so.initial_state_in_map = true;  // simulated data: the ground truth is in the map's world
-      } else {
-        so.T_map_world = Sim3d::Identity();
+      // No silent identity: a session initialized statically lives in its
+      // own world, not the map's (and there is no map-based initialization
+      // yet), so its renders would land in the wrong place.
+      if (!so.initial_state) {
+        return InvalidArgumentError(
+            "loadtest: --map needs --init gt (dataset " + ds.dir +
+            " starts statically: its world is not the map's, and there is no map-based "
+            "initialization yet)");
       }
+      so.initial_state_in_map = true;  // simulated data: the ground truth is in the map's world
     }
     so.lossless = options.lossless;
     so.imu_batch_size = options.imu_batch;

@@ -95,4 +95,13 @@ Status WriteTumTrajectory(const std::string& path, const std::vector<StampedPose
 /// Reads either a TUM file or an ASL ground-truth CSV (by sniffing), as poses.
 Result<std::vector<StampedPose>> ReadTrajectoryAnyFormat(const std::string& path);
 
+/// A similarity in the TUM pose order with an optional scale:
+/// "x y z qx qy qz qw [s]" (blank-separated; the quaternion unit within
+/// 1e-3, then normalized; s > 0, default 1). "identity" is the identity.
+/// INVALID_ARGUMENT naming what is wrong.
+Result<Sim3d> ParseSim3dText(const std::string& text);
+/// ParseSim3dText of `arg`, or, when `arg` names an existing file, of its
+/// first line that is neither blank nor a '#' comment (errors name the file).
+Result<Sim3d> ReadSim3dArgument(const std::string& arg);
+
 }  // namespace nerfvins

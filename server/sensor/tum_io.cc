@@ -7,6 +7,8 @@
 // (xx xy xz yy yz zz), then that of the position covariance. Fields are
 // separated by blanks; '#' starts a comment.
 #include <cmath>
+#include <filesystem>
+#include <sstream>
 
 #include "server/sensor/io.h"
 #include "server/sensor/text_io.h"
@@ -171,6 +173,44 @@ Result<std::vector<StampedPose>> ReadTrajectoryAnyFormat(const std::string& path
     out.push_back(p);
   }
   return out;
+}
+
+Result<Sim3d> ParseSim3dText(const std::string& text) {
+  if (sensor_internal::Trim(text) == "identity") return Sim3d::Identity();
+  std::istringstream in(text);
+  std::vector<double> v;
+  double x;
+  while (in >> x) v.push_back(x);
+  if (!in.eof() || (v.size() != 7 && v.size() != 8)) {
+    return InvalidArgumentError("expected identity or \"x y z qx qy qz qw [s]\", got '" + text +
+                                "'");
+  }
+  for (double e : v) {
+    if (!std::isfinite(e)) return InvalidArgumentError("non-finite value in '" + text + "'");
+  }
+  const Quat q(v[6], v[3], v[4], v[5]);
+  if (std::abs(q.norm() - 1.0) > 1e-3) {
+    return InvalidArgumentError("the quaternion is not unit (norm " + std::to_string(q.norm()) +
+                                ")");
+  }
+  const double scale = v.size() == 8 ? v[7] : 1.0;
+  if (!(scale > 0)) return InvalidArgumentError("the scale must be > 0");
+  return Sim3d(scale, q.normalized(), Vec3(v[0], v[1], v[2]));
+}
+
+Result<Sim3d> ReadSim3dArgument(const std::string& arg) {
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(arg, ec)) return ParseSim3dText(arg);
+  NV_ASSIGN_OR_RETURN(const std::string text, sensor_internal::ReadFileText(arg));
+  for (const sensor_internal::TextLine& line : sensor_internal::SplitLines(text)) {
+    if (line.text.empty() || line.text[0] == '#') continue;
+    Result<Sim3d> T = ParseSim3dText(line.text);
+    if (!T.ok())
+      return InvalidArgumentError(arg + ":" + std::to_string(line.number) + ": " +
+                                  T.status().message());
+    return T;
+  }
+  return InvalidArgumentError(arg + ": no pose line (\"x y z qx qy qz qw [s]\")");
 }
 
 }  // namespace nerfvins

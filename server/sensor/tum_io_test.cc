@@ -227,4 +227,34 @@ TEST(TumTrajectory, BadFilesGiveErrorsNamingLineAndColumn) {
 }
 
 }  // namespace
+TEST(Sim3dText, ParsesTumOrderWithOptionalScaleAndRefusesBadInput) {
+  const Sim3d I = ParseSim3dText(" identity ").value();
+  EXPECT_EQ(I.scale(), 1.0);
+  EXPECT_EQ(I.p(), Vec3::Zero());
+  // 90 deg about z: qz = qw = sqrt(1/2).
+  const Sim3d T = ParseSim3dText("1 2 3 0 0 0.7071067811865476 0.7071067811865476 2").value();
+  EXPECT_DOUBLE_EQ(T.scale(), 2.0);
+  EXPECT_EQ(T.p(), Vec3(1, 2, 3));
+  EXPECT_NEAR((T.R() * Vec3::UnitX() - Vec3::UnitY()).norm(), 0, 1e-12);
+  EXPECT_EQ(ParseSim3dText("1 2 3 0 0 0 1").value().scale(), 1.0) << "no scale: 1";
+  for (const char* bad : {"", "1 2 3", "1 2 3 0 0 0 1 1 9", "1 2 3 0 0 0 1 x", "1 2 3 0 0 0 2",
+                          "1 2 3 0 0 0 1 0", "1 2 3 0 0 0 1 -1", "nan 2 3 0 0 0 1"}) {
+    const Result<Sim3d> r = ParseSim3dText(bad);
+    EXPECT_EQ(r.status().code(), StatusCode::kInvalidArgument) << "'" << bad << "'";
+  }
+  EXPECT_NE(ParseSim3dText("1 2 3 0 0 0 2").status().message().find("not unit"), std::string::npos);
+}
+
+TEST(Sim3dText, ReadsTheFirstPoseLineOfAFile) {
+  const std::string dir = testkit::MakeTempDir("sim3d_arg");
+  std::ofstream(dir + "/T.txt") << "# T_map_world\n\n4 5 6 0 0 0 1\n7 8 9 0 0 0 1\n";
+  const Result<Sim3d> T = ReadSim3dArgument(dir + "/T.txt");
+  ASSERT_TRUE(T.ok()) << T.status().ToString();
+  EXPECT_EQ(T->p(), Vec3(4, 5, 6));
+  std::ofstream(dir + "/bad.txt") << "# x\n1 2 3\n";
+  const Result<Sim3d> bad = ReadSim3dArgument(dir + "/bad.txt");
+  EXPECT_NE(bad.status().message().find("bad.txt:2:"), std::string::npos) << bad.status().message();
+  EXPECT_TRUE(ReadSim3dArgument("0 0 0 0 0 0 1").ok()) << "not a file: the text itself";
+}
+
 }  // namespace nerfvins

@@ -50,8 +50,9 @@ int main(int argc, char** argv) {
   app.add_option("--plugin-dir", options.plugin_dirs,
                  "extra plugin directory, searched first (repeatable)");
   app.add_option("--map-alignment", options.map_alignment,
-                 "T_map_world: auto (identity with --init gt, else gt-first), identity, gt-first "
-                 "(from the ground truth at the first pose), or \"x y z qx qy qz qw [s]\"")
+                 "T_map_world: auto (identity with --init gt; with --init static an error: give "
+                 "one of the others), identity, gt-first (an evaluation ablation: from the ground "
+                 "truth at the first pose), \"x y z qx qy qz qw [s]\", or a file holding that line")
       ->capture_default_str();
   std::string map_mode;
   app.add_option("--map-mode", map_mode,

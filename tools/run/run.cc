@@ -173,27 +173,12 @@ Status WriteTimingJson(const std::string& path, const RunSummary& s) {
 }  // namespace
 
 Result<Sim3d> ParseMapAlignment(const std::string& text) {
-  std::istringstream in(text);
-  std::vector<double> v;
-  double x;
-  while (in >> x) v.push_back(x);
-  if (!in.eof() || (v.size() != 7 && v.size() != 8)) {
-    return InvalidArgumentError(
-        "--map-alignment: expected auto | identity | gt-first | \"x y z qx qy qz qw [s]\", got '" +
-        text + "'");
+  Result<Sim3d> T = ReadSim3dArgument(text);
+  if (!T.ok()) {
+    return InvalidArgumentError("--map-alignment: " + T.status().message() +
+                                " (auto | identity | gt-first | \"x y z qx qy qz qw [s]\")");
   }
-  for (double e : v) {
-    if (!std::isfinite(e))
-      return InvalidArgumentError("--map-alignment: non-finite value in '" + text + "'");
-  }
-  const Quat q(v[6], v[3], v[4], v[5]);
-  if (std::abs(q.norm() - 1.0) > 1e-3) {
-    return InvalidArgumentError("--map-alignment: the quaternion is not unit (norm " +
-                                std::to_string(q.norm()) + ")");
-  }
-  const double scale = v.size() == 8 ? v[7] : 1.0;
-  if (!(scale > 0)) return InvalidArgumentError("--map-alignment: the scale must be > 0");
-  return Sim3d(scale, q.normalized(), Vec3(v[0], v[1], v[2]));
+  return T;
 }
 
 namespace {
@@ -307,6 +292,18 @@ Result<RunSummary> RunEstimator(const RunOptions& options, std::ostream& log) {
   // The map and its alignment.
   std::string alignment = options.map_alignment;
   if (!options.map_dir.empty()) {
+    if (alignment == "auto") {
+      // No silent ground truth: with --init static the run's world is its own
+      // (gravity-aligned, yaw from the initializer), not the map's, and no
+      // map-based initialization exists yet (issue 15).
+      if (options.init != InitMode::kGroundTruth) {
+        return InvalidArgumentError(
+            "--map-alignment auto needs --init gt (the run then starts in the map's world); with "
+            "--init static give the alignment: an explicit \"x y z qx qy qz qw [s]\", identity, "
+            "or gt-first (an evaluation ablation that reads the ground truth)");
+      }
+      alignment = "identity";
+    }
     NV_ASSIGN_OR_RETURN(request.map, MapSourceOfFolder(options.map_dir));
     request.plugins.renderer = options.renderer;
     request.plugins.descriptor = options.descriptor;
@@ -314,8 +311,6 @@ Result<RunSummary> RunEstimator(const RunOptions& options, std::ostream& log) {
       NV_ASSIGN_OR_RETURN(request.plugins.renderer_config,
                           ReadTextFile(options.renderer_config_path, "--renderer-config"));
     }
-    if (alignment == "auto")
-      alignment = options.init == InitMode::kGroundTruth ? "identity" : "gt-first";
     if (alignment == "identity") {
       request.T_map_world = Sim3d::Identity();
     } else if (alignment == "gt-first") {

@@ -65,12 +65,12 @@ struct RunOptions {
   /// Extra plugin directories, searched before $NERFVINS_PLUGIN_PATH and
   /// <bin>/../lib/nerfvins/plugins.
   std::vector<std::string> plugin_dirs;
-  /// T_map_world of the session: "auto" (identity with --init gt, gt-first
-  /// otherwise), "identity" (the run's world is the map's frame, as for a
-  /// sequence simulated in the mapping run's world with --init gt),
-  /// "gt-first" (from the first ground-truth pose and the estimate at the
-  /// same time: T_map_world = T_gt_imu(t0) * T_est_imu(t0)^-1), or explicit
-  /// "x y z qx qy qz qw [s]".
+  /// T_map_world of the session: "auto" (identity with --init gt; an error
+  /// otherwise, since that would need ground truth), "identity" (the run's world is the map's
+  /// frame, as for a sequence simulated in the mapping run's world with --init gt), "gt-first"
+  /// (from the first ground-truth pose and the estimate at the same time: T_map_world =
+  /// T_gt_imu(t0) * T_est_imu(t0)^-1), or explicit "x y z qx qy qz qw [s]" or a file holding that
+  /// line (ReadSim3dArgument).
   std::string map_alignment = "auto";
   /// Overrides map.synchronous of the preset when set (tests, exact replays).
   int map_synchronous = -1;  ///< -1 keep, 0 false, 1 true
@@ -147,7 +147,8 @@ struct RunSummary {
 /// image or the option that was wrong.
 Result<RunSummary> RunEstimator(const RunOptions& options, std::ostream& log);
 
-/// "x y z qx qy qz qw [s]" -> T_map_world (the --map-alignment value).
+/// "identity", "x y z qx qy qz qw [s]" or a file holding that line -> T_map_world (the
+/// --map-alignment value, ReadSim3dArgument).
 Result<Sim3d> ParseMapAlignment(const std::string& text);
 
 /// Median / p95 / mean / max of a list (zeros when empty).

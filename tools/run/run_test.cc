@@ -120,6 +120,22 @@ TEST_F(RunTest, ErrorsNameTheFileOrOption) {
   EXPECT_FALSE(r.ok());
   EXPECT_NE(r.status().message().find("msckf.pixel_sigmaa"), std::string::npos)
       << r.status().message();
+  // A map session initialized statically is not in the map's world: "auto" does not read the
+  // ground truth behind the user's back (nor assume the identity).
+  o = Base(dataset, dir + "/x.txt");
+  o.init = InitMode::kStatic;
+  o.map_dir = dir + "/some_map";
+  r = RunEstimator(o, log);
+  EXPECT_EQ(r.status().code(), StatusCode::kInvalidArgument);
+  EXPECT_NE(r.status().message().find("--map-alignment auto needs --init gt"), std::string::npos)
+      << r.status().message();
+  o.map_alignment = "1 2 3 0 0 0 1";
+  r = RunEstimator(o, log);
+  EXPECT_NE(r.status().message().find("some_map"), std::string::npos)
+      << "an explicit alignment passes the check (the missing map fails next): "
+      << r.status().message();
+  EXPECT_FALSE(ParseMapAlignment("1 2 3 0 0 0 2").ok()) << "not a unit quaternion";
+  EXPECT_TRUE(ParseMapAlignment("identity").ok());
   EXPECT_FALSE(ParseInitMode("magic").ok());
   o = Base(dataset, "");
   EXPECT_FALSE(RunEstimator(o, log).ok());
