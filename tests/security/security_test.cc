@@ -335,6 +335,7 @@ TEST(Security, F4_ANonReaderEndsAndMemoryStaysFlat) {
   const grpc::Status st = NeverRead(srv.address(), 6.0, &written, "", &server_ended);
   const int ended_at_ms = static_cast<int>(
       std::chrono::duration_cast<milliseconds>(std::chrono::steady_clock::now() - t0).count());
+  const long rss1 = srv.RssKb();  // at the stream's end, as before the checks below
   EXPECT_TRUE(server_ended) << "the client reached its own 6 s deadline: " << st.error_message();
   EXPECT_EQ(st.error_code(), grpc::StatusCode::CANCELLED) << st.error_message();
   EXPECT_TRUE(
@@ -345,7 +346,6 @@ TEST(Security, F4_ANonReaderEndsAndMemoryStaysFlat) {
       WaitFor([&] { return Status(srv.address()).active_sessions() <= 1; }, milliseconds(5000)))
       << "the non-reader's stream ended but its session still holds a slot";
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  const long rss1 = srv.RssKb();
   const double cpu = srv.CpuSeconds() - cpu0;
   std::printf(
       "non-reader: %d frames written in %.1f s; its session ended after %d ms; server RSS "
