@@ -30,6 +30,7 @@ nerfvins_add_library(client_cli
 
 nerfvins_add_executable(nerfvins-client SOURCES cli/main.cc DEPS NerfVins::client_cli CLI11::CLI11)
 
+nerfvins_add_test(client_stream_test SOURCES cli/stream_test.cc DEPS NerfVins::client_cli)
 nerfvins_add_test(client_session_open_test SOURCES client_test.cc
   DEPS NerfVins::client NerfVins::service NerfVins::service_testing LABELS integration TIMEOUT 120)
 add_subdirectory(loadtest)  # the loadtest subcommand
