@@ -7,7 +7,8 @@
 #   2. builds a NeRF map of the mapping run with the renderer_nerf `demo` preset;
 #   3. starts nerfvins-server on loopback (config/server.yaml, maps from step 2);
 #   4. streams the localization run through `nerfvins-client stream`, VIO only and
-#      then as a map session (NeRF-VINS);
+#      then as a map session (NeRF-VINS), both starting from the ground-truth state
+#      (--init gt, an evaluation setting: sessions cannot yet find themselves in the map);
 #   5. prints the ATE of both, the map-update rate reached, and writes trajectory plots;
 #   6. shuts the server down (SIGTERM, drained).
 # Everything goes under one output folder, named at the end.
@@ -36,7 +37,7 @@ while [[ $# -gt 0 ]]; do
     --map-seconds) MAP_SECONDS="$2"; shift ;;
     --loc-seconds) LOC_SECONDS="$2"; shift ;;
     --realism) REALISM="$2"; shift ;;
-    -h|--help) sed -n '2,21p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,22p' "$0"; exit 0 ;;
     *) echo "demo.sh: unknown argument '$1' (see --help)" >&2; exit 2 ;;
   esac
   shift
@@ -155,6 +156,8 @@ RUN_S=$(( $(date +%s) - T_BUILT ))
   echo "# NeRF-VINS demo ($(date -u +%Y-%m-%dT%H:%M:%SZ))"
   echo
   echo "World: $REALISM (nerfvins-sim --realism $REALISM; estimator presets $VIO_PRESET, $MAP_PRESET)."
+  echo "Both sessions start from the ground-truth state (--init gt: an evaluation setting, not what a"
+  echo "user has; map-based initialization is not built yet), so the map frame is the simulator's world."
   echo "Localization: simulated ar_table_02, ${LOC_SECONDS} s from ${LOC_START} s; map: NeRF (demo preset,"
   echo "held-out PSNR ${PSNR:-?} dB) of ar_table_01's first ${MAP_SECONDS} s. ATE without alignment (RMSE)."
   echo
